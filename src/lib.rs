@@ -7,3 +7,20 @@
 //! Sign conventions used throughout the crate: the inertial frame (X, Y) sits at the
 //! bearing centre, X along the cylinder axis; bearing angle Θ is measured from +X
 //! towards +Y, which is also the positive sense of crank/journal rotation (θc, Ω).
+
+pub mod backend;
+pub mod bearing;
+pub mod cavitation;
+pub mod closed_form;
+pub mod film;
+pub mod gpu;
+pub mod grid;
+pub mod reynolds;
+pub mod statics;
+
+pub use backend::{make_backend, FilmBackend, FilmProblem, SolverKind, SolverParams};
+pub use bearing::{Bearing, JournalState, Orifice};
+pub use cavitation::Cavitation;
+pub use film::FilmResult;
+pub use grid::{Grid, GridSpec};
+pub use reynolds::{CircumferentialBoundary, FilmError, FilmOptions};

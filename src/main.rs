@@ -1,3 +1,132 @@
-fn main() {
-    println!("Hello, world!");
+//! oilfilm command line.
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use oilfilm::statics::{static_point, unit_bearing};
+use oilfilm::{make_backend, Cavitation, CircumferentialBoundary, FilmOptions, GridSpec, Orifice, SolverKind, SolverParams};
+
+#[derive(Parser)]
+#[command(name = "oilfilm", version, about = "Hybrid (actively lubricated) journal bearings of reciprocating machines")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Steadily loaded full bearing at a given eccentricity ratio: Raimondi & Boyd's quantities.
+    Static(StaticArgs),
+}
+
+#[derive(Parser)]
+struct StaticArgs {
+    /// Aspect ratio L/D.
+    #[arg(long)]
+    ld: f64,
+    /// Eccentricity ratio ε (0 ≤ ε < 1).
+    #[arg(long)]
+    eps: f64,
+    /// Cavitation model: gumbel | reynolds.
+    #[arg(long, default_value = "gumbel")]
+    cavitation: Cavitation,
+    /// Grid <n_theta>x<n_z>.
+    #[arg(long, default_value = "90x21")]
+    grid: GridSpec,
+    /// Film solver: lu | sor | gpu.
+    #[arg(long, default_value = "sor")]
+    solver: SolverKind,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+    /// Bearing radius, mm (dimensionless results do not depend on it).
+    #[arg(long, default_value_t = 20.0)]
+    radius_mm: f64,
+    /// Radial clearance, µm (default r/1000).
+    #[arg(long)]
+    clearance_um: Option<f64>,
+    /// Oil viscosity, Pa·s.
+    #[arg(long, default_value_t = 0.01)]
+    viscosity_pa_s: f64,
+    /// Journal speed, rpm.
+    #[arg(long, default_value_t = 3000.0)]
+    speed_rpm: f64,
+    /// Injection orifice `angle_deg:z_over_width:diameter_mm:length_mm:p_inj_mpa` (repeatable).
+    #[arg(long = "orifice")]
+    orifices: Vec<String>,
+    /// Periodic film (no p = 0 line at the largest gap).
+    #[arg(long)]
+    periodic: bool,
+    /// SOR relative-residual tolerance.
+    #[arg(long, default_value_t = 1e-7)]
+    tolerance: f64,
+}
+
+fn parse_orifice(s: &str, width_m: f64) -> Result<(Orifice, f64)> {
+    let f: Vec<f64> = s
+        .split(':')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("--orifice '{s}': expected angle_deg:z_over_width:diameter_mm:length_mm:p_inj_mpa"))?;
+    if f.len() != 5 {
+        bail!("--orifice '{s}': expected 5 fields angle_deg:z_over_width:diameter_mm:length_mm:p_inj_mpa, got {}", f.len());
+    }
+    if !(f[4] >= 0.0 && f[4].is_finite()) {
+        bail!("--orifice '{s}': p_inj_mpa = {} is out of range: ≥ 0", f[4]);
+    }
+    Ok((Orifice { angle_deg: f[0], z_m: f[1] * width_m, diameter_m: f[2] * 1e-3, length_m: f[3] * 1e-3, channel: 0 }, f[4] * 1e6))
+}
+
+fn run_static(a: StaticArgs) -> Result<()> {
+    if !(a.ld > 0.0 && a.ld <= 10.0) {
+        bail!("--ld = {} is out of range: 0 < L/D ≤ 10", a.ld);
+    }
+    if !(a.radius_mm > 0.0) || !(a.viscosity_pa_s > 0.0) || !(a.speed_rpm > 0.0) {
+        bail!("--radius-mm, --viscosity-pa-s and --speed-rpm must be > 0");
+    }
+    let mut bearing = unit_bearing(a.ld);
+    bearing.radius_m = a.radius_mm * 1e-3;
+    bearing.width_m = 2.0 * bearing.radius_m * a.ld;
+    bearing.clearance_m = a.clearance_um.map(|c| c * 1e-6).unwrap_or(bearing.radius_m / 1000.0);
+    bearing.viscosity_pa_s = a.viscosity_pa_s;
+    let mut p_inj = vec![];
+    for (i, s) in a.orifices.iter().enumerate() {
+        let (mut o, p) = parse_orifice(s, bearing.width_m)?;
+        o.channel = i;
+        bearing.orifices.push(o);
+        p_inj.push(p);
+    }
+    let options = FilmOptions {
+        cavitation: a.cavitation,
+        boundary: if a.periodic { CircumferentialBoundary::Periodic } else { CircumferentialBoundary::MaxGap },
+    };
+    let params = SolverParams { tolerance: a.tolerance, ..Default::default() };
+    let mut backend = make_backend(a.solver, params)?;
+    let pt = static_point(backend.as_mut(), &bearing, a.grid, &options, a.eps, a.speed_rpm / 60.0, &p_inj)?;
+    if a.json {
+        println!("{}", serde_json::to_string(&pt)?);
+    } else {
+        println!("oilfilm static: L/D = {}, ε = {}, {:?} cavitation, grid {}x{}, solver {}", a.ld, a.eps, a.cavitation, a.grid.n_theta, a.grid.n_z, backend.name());
+        println!("  Sommerfeld number S = (r/c)²μN/P   {:.5}", pt.sommerfeld);
+        println!("  attitude angle φ                   {:.2}°", pt.attitude_deg);
+        println!("  friction variable (r/c)·f          {:.4}", pt.friction_variable);
+        println!("  P / p_max                          {:.4}", pt.p_over_pmax);
+        println!("  flow variable Q/(r·c·N·L)          {:.4}", pt.flow_variable);
+        println!("  side-flow ratio Q_s/Q              {:.4}", pt.side_flow_ratio);
+        println!("  load W                             {:.2} N", pt.film.force_n());
+        println!("  p_max                              {:.4} MPa at Θ = {:.1}°", pt.film.p_max_pa * 1e-6, pt.film.p_max_theta_deg);
+        println!("  h_min                              {:.3} µm", pt.film.h_min_m * 1e6);
+        println!("  friction power                     {:.3} W", pt.film.friction_power_w);
+        for (i, q) in pt.film.q_inj_m3_s.iter().enumerate() {
+            println!("  orifice {i}: injected flow          {:.4} l/min, P_jb {:.4} MPa", q * 6e4, pt.film.p_jb_pa[i] * 1e-6);
+        }
+        println!("  solver: {} iterations, residual {:.2e}", pt.iterations, pt.residual);
+    }
+    Ok(())
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Static(a) => run_static(a),
+    }
 }

@@ -1,0 +1,123 @@
+//! The seam between film solvers: one trait over a **batch** of grids, implemented by the
+//! CPU reference (`lu`, sparse LU from faer), the CPU iterative path (`sor`, red-black
+//! SOR with rayon across grids) and the GPU path (`gpu`, WGSL red-black SOR).
+//!
+//! A batch element names a *slot*: the backend keeps that slot's last pressure field
+//! (on the host or on the device) and warm-starts the next solve of the same slot from it.
+//! Slots are independent, so results never depend on how a batch is split over threads.
+
+pub mod lu;
+pub mod sor;
+
+use crate::bearing::{Bearing, JournalState};
+use crate::film::FilmResult;
+use crate::grid::Grid;
+use crate::reynolds::{FilmError, FilmOptions};
+use serde::{Deserialize, Serialize};
+
+/// One film solve of a batch.
+#[derive(Debug, Clone, Copy)]
+pub struct FilmProblem<'a> {
+    /// Warm-start storage index (one per candidate).
+    pub slot: usize,
+    pub bearing: &'a Bearing,
+    pub grid: &'a Grid,
+    pub options: &'a FilmOptions,
+    pub state: JournalState,
+    /// Pressure of each injection channel, Pa.
+    pub p_inj_pa: &'a [f64],
+}
+
+/// Iterative-solver parameters (ignored by `lu` except `tolerance` for its active set).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolverParams {
+    /// Relative residual ‖b − A p‖∞ / ‖b‖∞ at which SOR stops. 1e-7: forces then agree
+    /// with LU to ~1e-6, well below discretisation error (~1e-3 on the default grid).
+    #[serde(default = "default_tol")]
+    pub tolerance: f64,
+    /// Sweep cap before `NoConvergence`. 20 000 covers cold starts of 360×81 grids.
+    #[serde(default = "default_max_iter")]
+    pub max_iterations: usize,
+    /// Over-relaxation factor; `None` picks the estimated optimum per solve (see `sor`).
+    #[serde(default)]
+    pub omega: Option<f64>,
+}
+
+fn default_tol() -> f64 {
+    1e-7
+}
+fn default_max_iter() -> usize {
+    20_000
+}
+
+impl Default for SolverParams {
+    fn default() -> Self {
+        SolverParams { tolerance: default_tol(), max_iterations: default_max_iter(), omega: None }
+    }
+}
+
+/// A batch film solver.
+pub trait FilmBackend: Send {
+    /// Short name for logs and result tables (`lu`, `sor`, `gpu`).
+    fn name(&self) -> String;
+    /// Solves every problem of the batch. Results come back in the batch's order; a
+    /// failed element does not affect the others.
+    fn solve_batch(&mut self, batch: &[FilmProblem<'_>]) -> Vec<Result<FilmResult, FilmError>>;
+    /// The last converged pressure field of a slot (Pa, flat `k·Nθ + j`, cavitation applied).
+    fn pressure_field(&mut self, slot: usize) -> Option<Vec<f64>>;
+    /// Forgets a slot's warm start (e.g. when a candidate leaves the sweep).
+    fn release(&mut self, slot: usize);
+}
+
+/// Which backend to build.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SolverKind {
+    Lu,
+    #[default]
+    Sor,
+    Gpu,
+}
+
+impl std::str::FromStr for SolverKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "lu" => Ok(SolverKind::Lu),
+            "sor" => Ok(SolverKind::Sor),
+            "gpu" => Ok(SolverKind::Gpu),
+            _ => Err(format!("solver '{s}' is not one of: lu, sor, gpu")),
+        }
+    }
+}
+
+/// Builds a backend. `gpu` fails with a clear message when no adapter exists.
+pub fn make_backend(kind: SolverKind, params: SolverParams) -> Result<Box<dyn FilmBackend>, FilmError> {
+    match kind {
+        SolverKind::Lu => Ok(Box::new(lu::LuBackend::new(params))),
+        SolverKind::Sor => Ok(Box::new(sor::SorBackend::new(params))),
+        SolverKind::Gpu => crate::gpu::GpuBackend::new(params).map(|b| Box::new(b) as Box<dyn FilmBackend>),
+    }
+}
+
+/// Per-slot host storage shared by the CPU backends.
+#[derive(Debug, Default)]
+pub(crate) struct Fields {
+    pub fields: Vec<Option<Vec<f64>>>,
+}
+
+impl Fields {
+    pub fn take(&mut self, slot: usize) -> Option<Vec<f64>> {
+        self.fields.get_mut(slot).and_then(Option::take)
+    }
+    pub fn put(&mut self, slot: usize, f: Vec<f64>) {
+        if self.fields.len() <= slot {
+            self.fields.resize_with(slot + 1, || None);
+        }
+        self.fields[slot] = Some(f);
+    }
+    pub fn get(&self, slot: usize) -> Option<&Vec<f64>> {
+        self.fields.get(slot).and_then(Option::as_ref)
+    }
+}

@@ -1,0 +1,325 @@
+//! The modified Reynolds equation for radial oil injection (thesis Eq. 4.1) and its
+//! finite-difference form on the non-uniform grid (Eq. 4.2–4.4).
+//!
+//! In the fixed bearing frame, with x = r Θ, U = Ω r and h from [`crate::bearing`]:
+//!
+//! `∂/∂Θ(h³/r² ∂p/∂Θ) + ∂/∂z(h³ ∂p/∂z) − (3/lₒ) Σᵢ ⊙ᵢ (p − Pᵢ) = 6 μ Ω ∂h/∂Θ + 12 μ ∂h/∂t`
+//!
+//! which is Eq. 4.1 (its right-hand side 12μc[ε̇ cos ϕ + ε sin ϕ (φ̇ − Ω/2)] is the same
+//! wedge + squeeze term written in the rotating line-of-centres frame).
+//!
+//! Discretisation: Eq. 4.4 is used in its conservative (flux) form — h³ is evaluated at
+//! the link midpoints instead of expanding ∂(h³ p')/∂Θ = 3h²h'p' + h³p''. Both are second
+//! order on smooth grids; the flux form keeps the matrix a symmetric M-matrix at any
+//! eccentricity (the expanded form loses diagonal dominance when 3ε Δϕ / 2(1−ε) > 1, e.g.
+//! ε = 0.97 on the 4° grid), makes discrete mass conservation exact (injected flow =
+//! side leakage + outflow), and guarantees SOR convergence for 0 < ω < 2.
+//!
+//! Each equation is the control-volume balance of node (j, k) multiplied by 12μ / c³:
+//!
+//! `aP p − aE p_E − aW p_W − aN p_N − aS p_S = aO Pᵢ − wz_k · srcⱼ`
+//!
+//! with H = h/c, `aE = wz H_e³/(r δ_e)`, `aN = r wθ H³/δz_n`, `aO = 3 r wθ wz ⊙̄/(lₒ c³)`,
+//! `aP = aE + aW + aN + aS + aO`, `srcⱼ = [6 μ Ω r (H_e − H_w) + 12 μ r wθ Ḣ] / c²`.
+//! All coefficients are separable (a function of j times a function of k) except the
+//! orifice term, so a solver recomputes them from O(Nθ + Nz) numbers instead of storing
+//! five per node.
+//!
+//! Circumferential boundary: by default the film starts (p = 0) at the line of largest gap
+//! (thesis §3.3.2, Raimondi & Boyd). That line moves with the journal across a grid fixed
+//! to the bearing, so it is imposed exactly where it lies: the two nodes straddling it see
+//! a Dirichlet neighbour at their true distance (a Shortley–Weller cut of the non-uniform
+//! stencil, Eq. 4.3 with shortened spacing). Forces are thus continuous in the journal
+//! position. `periodic` drops the cut (for hydrostatic, non-rotating cases).
+
+use crate::bearing::{Bearing, JournalState};
+use crate::cavitation::Cavitation;
+use crate::grid::Grid;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+use thiserror::Error;
+
+/// Circumferential boundary condition.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CircumferentialBoundary {
+    /// p = 0 on the line of largest gap (thesis, Raimondi & Boyd) — default.
+    #[default]
+    MaxGap,
+    /// Fully periodic film (no prescribed film start).
+    Periodic,
+}
+
+/// Film model options shared by all solvers.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FilmOptions {
+    #[serde(default)]
+    pub cavitation: Cavitation,
+    #[serde(default)]
+    pub boundary: CircumferentialBoundary,
+}
+
+/// Why a film solve failed. A failed candidate records this as its reason.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum FilmError {
+    #[error("film contact: minimum film thickness {h_min_m:.3e} m ≤ 0 (eccentricity ratio {eps:.4})")]
+    Contact { h_min_m: f64, eps: f64 },
+    #[error("no convergence after {iterations} iterations (residual {residual:.3e} > tolerance {tolerance:.1e})")]
+    NoConvergence { iterations: usize, residual: f64, tolerance: f64 },
+    #[error("non-finite input or result: {0}")]
+    NonFinite(String),
+    #[error("injection pressures: {expected} channels expected, {got} given")]
+    Channels { expected: usize, got: usize },
+    #[error("linear solver failure: {0}")]
+    Factorization(String),
+    #[error("backend: {0}")]
+    Backend(String),
+}
+
+/// The discrete system of one film solve, in separable form.
+#[derive(Debug, Clone)]
+pub struct Stencil {
+    pub nt: usize,
+    pub nz: usize,
+    /// Per j: `H_e³/(r δ_e)`, `H_w³/(r δ_w)` (multiply by wz_k).
+    pub ae: Vec<f64>,
+    pub aw: Vec<f64>,
+    /// Per j: 1 where the east/west neighbour is an unknown, 0 where it is the film-start cut.
+    pub east_open: Vec<f64>,
+    pub west_open: Vec<f64>,
+    /// Per j: control-volume width (rad), H³ at the node, and the source per unit wz (Pa).
+    pub wth: Vec<f64>,
+    pub h3: Vec<f64>,
+    pub src: Vec<f64>,
+    /// Per j: H at the node, Ḣ = ḣ/c (1/s).
+    pub hn: Vec<f64>,
+    /// Per k: trapezoid width wz (m), r/δz to north and south (0 on edges).
+    pub wz: Vec<f64>,
+    pub an: Vec<f64>,
+    pub as_: Vec<f64>,
+    /// Per node: `3 r ⊙̄/(lₒ c³)`; multiply by wθ wz for aO. Shares the grid's orifice ids.
+    pub ocoef: Vec<f64>,
+    pub oid: Vec<u32>,
+    /// Injection pressure of each orifice (Pa).
+    pub p_orifice: Vec<f64>,
+    /// Film-start cut: the node before the cut, distance fractions (δ_e of jc, δ_w of jc+1).
+    pub cut: Option<(usize, f64, f64)>,
+    /// max |b| over the nodes, for relative residuals; 0 means the solution is p ≡ 0.
+    pub b_scale: f64,
+    pub cavitation: Cavitation,
+}
+
+impl Stencil {
+    /// Assembles the system for one journal state. `p_inj_pa[c]` is the pressure of
+    /// injection channel c.
+    pub fn assemble(
+        bearing: &Bearing,
+        grid: &Grid,
+        opts: &FilmOptions,
+        state: &JournalState,
+        p_inj_pa: &[f64],
+    ) -> Result<Stencil, FilmError> {
+        let c = bearing.clearance_m;
+        let r = bearing.radius_m;
+        let mu = bearing.viscosity_pa_s;
+        let (nt, nz) = (grid.n_theta(), grid.n_z());
+        for (name, v) in [
+            ("x_m", state.x_m),
+            ("y_m", state.y_m),
+            ("vx_m_s", state.vx_m_s),
+            ("vy_m_s", state.vy_m_s),
+            ("omega_rad_s", state.omega_rad_s),
+        ] {
+            if !v.is_finite() {
+                return Err(FilmError::NonFinite(format!("journal state {name} = {v}")));
+            }
+        }
+        let e = state.eccentricity_m();
+        if e >= c {
+            return Err(FilmError::Contact { h_min_m: c - e, eps: e / c });
+        }
+        let need = bearing.channels();
+        if p_inj_pa.len() < need {
+            return Err(FilmError::Channels { expected: need, got: p_inj_pa.len() });
+        }
+        if let Some(p) = p_inj_pa.iter().find(|p| !p.is_finite()) {
+            return Err(FilmError::NonFinite(format!("injection pressure {p}")));
+        }
+        let (ex, ey) = (state.x_m / c, state.y_m / c);
+        let (evx, evy) = (state.vx_m_s / c, state.vy_m_s / c);
+        let hfun = |t: f64| 1.0 - ex * t.cos() - ey * t.sin();
+        let hdot = |t: f64| -evx * t.cos() - evy * t.sin();
+
+        // Distances to the east/west neighbours (the cut shortens two of them).
+        let mut de: Vec<f64> = (0..nt).map(|j| grid.dtheta(j)).collect();
+        let mut dw: Vec<f64> = (0..nt).map(|j| grid.dtheta((j + nt - 1) % nt)).collect();
+        let mut east_open = vec![1.0; nt];
+        let mut west_open = vec![1.0; nt];
+        let mut cut = None;
+        if opts.boundary == CircumferentialBoundary::MaxGap {
+            let tg = state.max_gap_angle_rad();
+            // Node jc with θ_jc ≤ θg < θ_jc+1 (periodically).
+            let mut jc = nt - 1;
+            for j in 0..nt {
+                let next = if j + 1 < nt { grid.theta[j + 1] } else { 2.0 * PI + grid.theta[0] };
+                let t = if tg < grid.theta[0] { tg + 2.0 * PI } else { tg };
+                if grid.theta[j] <= t && t < next {
+                    jc = j;
+                    break;
+                }
+            }
+            let d = grid.dtheta(jc);
+            let mut off = tg - grid.theta[jc];
+            if off < 0.0 {
+                off += 2.0 * PI;
+            }
+            // Keep both straddling nodes a finite distance from the cut (1e-4 of a cell):
+            // continuous in θg to that resolution and never a singular row.
+            let d_e = off.clamp(1e-4 * d, d * (1.0 - 1e-4));
+            let d_w = d - d_e;
+            let jn = (jc + 1) % nt;
+            de[jc] = d_e;
+            dw[jn] = d_w;
+            east_open[jc] = 0.0;
+            west_open[jn] = 0.0;
+            cut = Some((jc, d_e, d_w));
+        }
+
+        let mut ae = vec![0.0; nt];
+        let mut aw = vec![0.0; nt];
+        let mut wth = vec![0.0; nt];
+        let mut h3 = vec![0.0; nt];
+        let mut src = vec![0.0; nt];
+        let mut hn = vec![0.0; nt];
+        let omega = state.omega_rad_s;
+        for j in 0..nt {
+            let t = grid.theta[j];
+            let he = hfun(t + 0.5 * de[j]);
+            let hw = hfun(t - 0.5 * dw[j]);
+            let h = hfun(t);
+            ae[j] = he * he * he / (r * de[j]);
+            aw[j] = hw * hw * hw / (r * dw[j]);
+            wth[j] = 0.5 * (de[j] + dw[j]);
+            h3[j] = h * h * h;
+            hn[j] = h;
+            src[j] = (6.0 * mu * omega * r * (he - hw) + 12.0 * mu * r * wth[j] * hdot(t)) / (c * c);
+        }
+        let mut wz = vec![0.0; nz];
+        let mut an = vec![0.0; nz];
+        let mut as_ = vec![0.0; nz];
+        for k in 0..nz {
+            wz[k] = grid.wz(k);
+            if k + 1 < nz {
+                an[k] = r / grid.dz(k);
+            }
+            if k > 0 {
+                as_[k] = r / grid.dz(k - 1);
+            }
+        }
+        let c3 = c * c * c;
+        let ocoef: Vec<f64> = grid
+            .orifice_weight_m2
+            .iter()
+            .zip(&grid.orifice_id)
+            .map(|(&w, &id)| if id == u32::MAX { 0.0 } else { 3.0 * r * w / (bearing.orifices[id as usize].length_m * c3) })
+            .collect();
+        let p_orifice: Vec<f64> = bearing.orifices.iter().map(|o| p_inj_pa[o.channel]).collect();
+        let mut s = Stencil {
+            nt,
+            nz,
+            ae,
+            aw,
+            east_open,
+            west_open,
+            wth,
+            h3,
+            src,
+            hn,
+            wz,
+            an,
+            as_,
+            ocoef,
+            oid: grid.orifice_id.clone(),
+            p_orifice,
+            cut,
+            b_scale: 0.0,
+            cavitation: opts.cavitation,
+        };
+        let mut bmax: f64 = 0.0;
+        for k in 1..nz - 1 {
+            for j in 0..nt {
+                bmax = bmax.max(s.coeffs(j, k).5.abs());
+            }
+        }
+        s.b_scale = bmax;
+        Ok(s)
+    }
+
+    /// Coefficients of node (j, k): (aE, aW, aN, aS, aP, b). aE/aW already include the
+    /// open flag only through the caller (the neighbour value is multiplied by it).
+    #[inline(always)]
+    pub fn coeffs(&self, j: usize, k: usize) -> (f64, f64, f64, f64, f64, f64) {
+        let wz = self.wz[k];
+        let a_e = wz * self.ae[j];
+        let a_w = wz * self.aw[j];
+        let t = self.wth[j] * self.h3[j];
+        // On k = nz−2 the north neighbour is the edge (p = 0): same coefficient, zero value.
+        let a_n = t * self.an[k];
+        let a_s = t * self.as_[k];
+        let idx = k * self.nt + j;
+        let (a_o, p_o) = if self.ocoef[idx] != 0.0 {
+            (self.ocoef[idx] * self.wth[j] * wz, self.p_orifice[self.oid[idx] as usize])
+        } else {
+            (0.0, 0.0)
+        };
+        let a_p = a_e + a_w + a_n + a_s + a_o;
+        let b = a_o * p_o - wz * self.src[j];
+        (a_e, a_w, a_n, a_s, a_p, b)
+    }
+
+    /// Injection coefficient aO and orifice index of a node (aO = 0 outside orifices).
+    #[inline]
+    pub fn orifice_term(&self, j: usize, k: usize) -> (f64, Option<usize>) {
+        let idx = k * self.nt + j;
+        if self.ocoef[idx] != 0.0 {
+            (self.ocoef[idx] * self.wth[j] * self.wz[k], Some(self.oid[idx] as usize))
+        } else {
+            (0.0, None)
+        }
+    }
+
+    /// Residual b − A p of node (j, k) for a full-grid field (edges hold 0).
+    #[inline]
+    pub fn residual(&self, p: &[f64], j: usize, k: usize) -> f64 {
+        let nt = self.nt;
+        let (a_e, a_w, a_n, a_s, a_p, b) = self.coeffs(j, k);
+        let jp = if j + 1 < nt { j + 1 } else { 0 };
+        let jm = if j > 0 { j - 1 } else { nt - 1 };
+        let row = k * nt;
+        b - a_p * p[row + j]
+            + a_e * self.east_open[j] * p[row + jp]
+            + a_w * self.west_open[j] * p[row + jm]
+            + a_n * p[row + nt + j]
+            + a_s * p[row - nt + j]
+    }
+
+    /// Relative residual of a field: ‖r‖∞ / ‖b‖∞ with r = b − A p on free nodes and, for
+    /// Swift–Stieber, max(r, 0) on nodes held at p = 0 (complementarity).
+    pub fn relative_residual(&self, p: &[f64]) -> f64 {
+        if self.b_scale == 0.0 {
+            return 0.0;
+        }
+        let mut m: f64 = 0.0;
+        for k in 1..self.nz - 1 {
+            for j in 0..self.nt {
+                let mut r = self.residual(p, j, k);
+                if self.cavitation == Cavitation::Reynolds && p[k * self.nt + j] <= 0.0 {
+                    r = r.max(0.0);
+                }
+                m = m.max(r.abs());
+            }
+        }
+        m / self.b_scale
+    }
+}
