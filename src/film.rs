@@ -39,7 +39,8 @@ pub struct FilmResult {
     pub q_inj_m3_s: Vec<f64>,
     /// Discrete conductance of each orifice, m³/(s·Pa): q = G (P − p_jb).
     pub orifice_conductance_m3_s_pa: Vec<f64>,
-    /// ⊙-weighted film pressure over each orifice, Pa (P_jb of Eq. 4.18).
+    /// Conductance-weighted film pressure over each orifice, Pa (P_jb of Eq. 4.18), so that
+    /// q = G (P − p_jb) holds exactly.
     pub p_jb_pa: Vec<f64>,
     /// Leakage through both bearing edges, m³/s.
     pub q_side_m3_s: f64,
@@ -96,8 +97,8 @@ pub fn integrate(bearing: &Bearing, grid: &Grid, s: &Stencil, state: &JournalSta
                 let g = k12 * a_o;
                 q_inj[o] += g * (s.p_orifice[o] - pv);
                 g_or[o] += g;
-                pjb_num[o] += grid.orifice_weight_m2[idx] * pv;
-                pjb_den[o] += grid.orifice_weight_m2[idx];
+                pjb_num[o] += g * pv;
+                pjb_den[o] += g;
             }
         }
         let w = s.wth[j];

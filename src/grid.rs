@@ -10,6 +10,12 @@
 //! over the node's control volume (sub-sampled), not as a point value: with a 3 mm
 //! orifice on a 4° grid a point sample misses most of the Hagen–Poiseuille flow, while
 //! the control-volume average keeps ∑ ⊙·A equal to π a⁴/2 on any grid.
+//!
+//! Because the orifice conductance dwarfs the film's (3 mm × 25 mm orifice, 40 µm film),
+//! every node with ⊙̄ > 0 is pinned near P_inj and the pressurised disc is resolved to
+//! about half a cell: on the default 90 × 21 grid a two-row hybrid bearing's force is
+//! ≈ 2.4 % above the 360 × 81 value (1.0 % at 90 × 41). Use n_z = 41 for hybrid studies
+//! that need 1 %. (Point sampling of ⊙ was tried: it converges from below and slower.)
 
 use crate::bearing::{wrap_pi, Bearing};
 use serde::{Deserialize, Serialize};
@@ -150,8 +156,12 @@ impl Grid {
             bearing.orifices.iter().map(|o| (o.angle_deg.to_radians(), 0.5 * o.diameter_m / r)).collect();
         let z_zones: Vec<(f64, f64)> = bearing.orifices.iter().map(|o| (o.z_m, 0.5 * o.diameter_m)).collect();
         let dmin = bearing.orifices.iter().map(|o| o.diameter_m).fold(f64::INFINITY, f64::min);
-        let theta = graded_nodes(spec.n_theta, 2.0 * PI, true, &th_zones, dmin / r / 6.0);
-        let z = graded_nodes(spec.n_z, l, false, &z_zones, dmin / 6.0);
+        // Six nodes across the smallest orifice at the default 90 × 21 grid, proportionally
+        // more on finer grids (so that a grid "twice finer" really halves every spacing).
+        let across_t = 6.0 * spec.n_theta as f64 / 90.0;
+        let across_z = 6.0 * (spec.n_z - 1) as f64 / 20.0;
+        let theta = graded_nodes(spec.n_theta, 2.0 * PI, true, &th_zones, dmin / r / across_t);
+        let z = graded_nodes(spec.n_z, l, false, &z_zones, dmin / across_z);
         let mut g = Grid { theta, z, orifice_weight_m2: vec![], orifice_id: vec![] };
         g.fill_orifices(bearing);
         Ok(g)

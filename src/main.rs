@@ -57,7 +57,7 @@ struct StaticArgs {
     #[arg(long)]
     periodic: bool,
     /// SOR relative-residual tolerance.
-    #[arg(long, default_value_t = 1e-7)]
+    #[arg(long, default_value_t = 1e-6)]
     tolerance: f64,
 }
 

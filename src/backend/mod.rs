@@ -32,8 +32,9 @@ pub struct FilmProblem<'a> {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SolverParams {
-    /// Relative residual ‖b − A p‖∞ / ‖b‖∞ at which SOR stops. 1e-7: forces then agree
-    /// with LU to ~1e-6, well below discretisation error (~1e-3 on the default grid).
+    /// Relative residual ‖b − A p‖∞ / ‖b‖∞ at which SOR stops. 1e-6: forces then agree
+    /// with the converged solution to ~1e-8 (measured, README), far below the
+    /// discretisation error (~1e-3 on the default grid).
     #[serde(default = "default_tol")]
     pub tolerance: f64,
     /// Sweep cap before `NoConvergence`. 20 000 covers cold starts of 360×81 grids.
@@ -45,7 +46,7 @@ pub struct SolverParams {
 }
 
 fn default_tol() -> f64 {
-    1e-7
+    1e-6
 }
 fn default_max_iter() -> usize {
     20_000

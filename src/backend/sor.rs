@@ -4,8 +4,9 @@
 //! Over-relaxation factor: the optimum for consistently ordered matrices,
 //! ω = 2 / (1 + √(1 − ρ_J²)) (Young), with the Jacobi spectral radius ρ_J estimated from the
 //! stencil itself: for each column j the lowest mode of the local coefficients,
-//! ρⱼ = (A_θ cos(π/Nθ) + A_z cos(π/(Nz−1))) / (A_θ + A_z), and ρ_J = maxⱼ ρⱼ (the
-//! slowest column governs; over-estimating ω is cheaper than under-estimating it). On a
+//! ρⱼ = (A_θ cos(π/Nθ) + A_z cos(π/(Nz−1))) / (A_θ + A_z), and ρ_J = meanⱼ ρⱼ. (The
+//! maximum over j over-estimated ω by ≈ 0.07 at L/D = 1 and cost 40 % more sweeps; the
+//! mean lands within 0.02 of the measured optimum for L/D 0.25–1, see README.) On a
 //! periodic film (no cut) the lowest Θ-mode is constant, cos(0) = 1. Swift–Stieber
 //! (projected) solves cap ω at 1.9: near the free boundary the projection makes large ω
 //! oscillate.
@@ -17,7 +18,7 @@
 use super::{FilmBackend, FilmProblem, Fields, SolverParams};
 use crate::cavitation::Cavitation;
 use crate::film::{integrate, FilmResult};
-use crate::reynolds::{CircumferentialBoundary, FilmError, Stencil};
+use crate::reynolds::{FilmError, Stencil};
 use rayon::prelude::*;
 use std::f64::consts::PI;
 
@@ -38,8 +39,9 @@ pub fn auto_omega(s: &Stencil) -> f64 {
     for j in 0..s.nt {
         let at = s.wz[kmid] * (s.ae[j] + s.aw[j]);
         let az = s.wth[j] * s.h3[j] * (s.an[kmid] + s.as_[kmid]);
-        rho = rho.max((at * ct + az * cz) / (at + az));
+        rho += (at * ct + az * cz) / (at + az);
     }
+    rho /= s.nt as f64;
     let w = 2.0 / (1.0 + (1.0 - rho * rho).max(0.0).sqrt());
     match s.cavitation {
         Cavitation::Gumbel => w.min(1.98),
@@ -56,45 +58,56 @@ pub fn sor_solve(s: &Stencil, p: &mut [f64], params: &SolverParams) -> Result<So
         p.iter_mut().for_each(|v| *v = 0.0);
         return Ok(SorInfo { iterations: 0, residual: 0.0, omega });
     }
-    // Precompute the per-node diagonal inverse and source: the only non-separable parts.
+    // Per-node coefficients [aE·open, aW·open, aN, aS, 1/aP, b], packed so one node's
+    // stencil is one 48-byte load; built once per solve (≈ the cost of one sweep).
+    let mut coef = vec![[0.0f64; 6]; nt * nz];
+    for k in 1..nz - 1 {
+        for j in 0..nt {
+            let (a_e, a_w, a_n, a_s, a_p, b) = s.coeffs(j, k);
+            coef[k * nt + j] = [a_e * s.east_open[j], a_w * s.west_open[j], a_n, a_s, 1.0 / a_p, b];
+        }
+    }
     let inv_scale = 1.0 / s.b_scale;
     let proj = s.cavitation == Cavitation::Reynolds;
     let mut residual = f64::INFINITY;
+    // One node update; returns |residual| before the update (a node held at 0 by the
+    // projection only counts if it wants pressure).
+    #[inline(always)]
+    fn update(p: &mut [f64], c: &[f64; 6], idx: usize, ie: usize, iw: usize, nt: usize, omega: f64, proj: bool) -> f64 {
+        let rhs = c[5] + c[0] * p[ie] + c[1] * p[iw] + c[2] * p[idx + nt] + c[3] * p[idx - nt];
+        let old = p[idx];
+        let gs = rhs * c[4];
+        let mut new = old + omega * (gs - old);
+        if proj {
+            new = new.max(0.0);
+            if old <= 0.0 && gs <= 0.0 {
+                p[idx] = new;
+                return 0.0;
+            }
+        }
+        p[idx] = new;
+        ((gs - old) / c[4]).abs()
+    }
     for it in 1..=params.max_iterations {
         let mut rmax: f64 = 0.0;
         for color in 0..2 {
             for k in 1..nz - 1 {
                 let row = k * nt;
-                let wz = s.wz[k];
-                let (cn, cs) = (s.an[k], s.as_[k]);
                 let j0 = (color + k) % 2;
-                let mut j = j0;
-                while j < nt {
-                    let jp = if j + 1 < nt { j + 1 } else { 0 };
-                    let jm = if j > 0 { j - 1 } else { nt - 1 };
-                    let a_e = wz * s.ae[j];
-                    let a_w = wz * s.aw[j];
-                    let t = s.wth[j] * s.h3[j];
-                    let a_n = t * cn;
-                    let a_s = t * cs;
+                // Wrap-around node first (j = 0 or the last odd/even one), then the interior
+                // without index arithmetic for the periodic neighbours.
+                if j0 == 0 {
+                    rmax = rmax.max(update(p, &coef[row], row, row + 1, row + nt - 1, nt, omega, proj));
+                }
+                let mut j = if j0 == 0 { 2 } else { 1 };
+                while j + 1 < nt {
                     let idx = row + j;
-                    let oc = s.ocoef[idx];
-                    let (a_o, p_o) = if oc != 0.0 { (oc * s.wth[j] * wz, s.p_orifice[s.oid[idx] as usize]) } else { (0.0, 0.0) };
-                    let a_p = a_e + a_w + a_n + a_s + a_o;
-                    let rhs = a_o * p_o - wz * s.src[j]
-                        + a_e * s.east_open[j] * p[row + jp]
-                        + a_w * s.west_open[j] * p[row + jm]
-                        + a_n * p[idx + nt]
-                        + a_s * p[idx - nt];
-                    let old = p[idx];
-                    let gs = rhs / a_p;
-                    let new = if proj { (old + omega * (gs - old)).max(0.0) } else { old + omega * (gs - old) };
-                    // Residual before the update; for a node held at 0 only a positive
-                    // residual (it wants pressure) counts.
-                    let r = if proj && old <= 0.0 && gs <= 0.0 { 0.0 } else { (rhs - a_p * old).abs() };
-                    rmax = rmax.max(r);
-                    p[idx] = new;
+                    rmax = rmax.max(update(p, &coef[idx], idx, idx + 1, idx - 1, nt, omega, proj));
                     j += 2;
+                }
+                if j == nt - 1 {
+                    let idx = row + j;
+                    rmax = rmax.max(update(p, &coef[idx], idx, row, idx - 1, nt, omega, proj));
                 }
             }
         }
@@ -138,13 +151,11 @@ pub fn solve_one(pb: &FilmProblem<'_>, warm: Option<Vec<f64>>, params: &SolverPa
 pub struct SorBackend {
     params: SolverParams,
     fields: Fields,
-    /// Boundary mode of each slot's stored field, to clip the right way on read-out.
-    mode: Vec<Option<CircumferentialBoundary>>,
 }
 
 impl SorBackend {
     pub fn new(params: SolverParams) -> Self {
-        SorBackend { params, fields: Fields::default(), mode: vec![] }
+        SorBackend { params, fields: Fields::default() }
     }
 }
 
@@ -162,10 +173,6 @@ impl FilmBackend for SorBackend {
         for (pb, (r, f)) in batch.iter().zip(out) {
             if let Some(f) = f {
                 self.fields.put(pb.slot, f);
-                if self.mode.len() <= pb.slot {
-                    self.mode.resize(pb.slot + 1, None);
-                }
-                self.mode[pb.slot] = Some(pb.options.boundary);
             }
             results.push(r);
         }
