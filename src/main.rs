@@ -53,6 +53,9 @@ struct StaticArgs {
     /// Injection orifice `angle_deg:z_over_width:diameter_mm:length_mm:p_inj_mpa` (repeatable).
     #[arg(long = "orifice")]
     orifices: Vec<String>,
+    /// Film model: finite (FD solution) | short | long (closed forms, thesis Table 3.2).
+    #[arg(long, default_value = "finite")]
+    model: oilfilm::closed_form::FilmModel,
     /// Periodic film (no p = 0 line at the largest gap).
     #[arg(long)]
     periodic: bool,
@@ -101,7 +104,22 @@ fn run_static(a: StaticArgs) -> Result<()> {
     };
     let params = SolverParams { tolerance: a.tolerance, ..Default::default() };
     let mut backend = make_backend(a.solver, params)?;
-    let pt = static_point(backend.as_mut(), &bearing, a.grid, &options, a.eps, a.speed_rpm / 60.0, &p_inj)?;
+    let pt = match a.model {
+        oilfilm::closed_form::FilmModel::Finite => static_point(backend.as_mut(), &bearing, a.grid, &options, a.eps, a.speed_rpm / 60.0, &p_inj)?,
+        m => {
+            if !(0.0..1.0).contains(&a.eps) {
+                bail!("--eps = {} is out of range: 0 ≤ eps < 1", a.eps);
+            }
+            if !bearing.orifices.is_empty() {
+                bail!("--model {m:?}: the closed forms have no injection term; use --model finite with --orifice");
+            }
+            let omega = a.speed_rpm / 60.0 * 2.0 * std::f64::consts::PI;
+            let state = oilfilm::JournalState::at_eccentricity(bearing.clearance_m, a.eps, 0.0, omega);
+            let mut film = oilfilm::closed_form::solve(m, &bearing, &state)?;
+            film.p_max_pa = f64::NAN;
+            oilfilm::statics::dimensionless(&bearing, a.speed_rpm / 60.0, film)
+        }
+    };
     if a.json {
         println!("{}", serde_json::to_string(&pt)?);
     } else {
@@ -124,9 +142,14 @@ fn run_static(a: StaticArgs) -> Result<()> {
     Ok(())
 }
 
-fn main() -> Result<()> {
+fn main() {
     let cli = Cli::parse();
-    match cli.command {
+    let r = match cli.command {
         Command::Static(a) => run_static(a),
+    };
+    if let Err(e) = r {
+        // One clear line (with its causes), never a backtrace or panic.
+        eprintln!("error: {e:#}");
+        std::process::exit(2);
     }
 }

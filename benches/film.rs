@@ -1,0 +1,71 @@
+//! One 90×21 film solve (SOR warm after a 0.1 % eccentricity change, SOR cold, LU) and a
+//! batch of 1024 grids with SOR over all cores. Figures go to the README.
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
+use oilfilm::backend::sor::sor_solve;
+use oilfilm::reynolds::Stencil;
+use oilfilm::statics::unit_bearing;
+use oilfilm::*;
+use std::time::Duration;
+
+fn single(c: &mut Criterion) {
+    let b = unit_bearing(0.75);
+    let g = Grid::new(&b, GridSpec::default()).unwrap();
+    let mut g1 = c.benchmark_group("film_90x21");
+    g1.sample_size(30).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_millis(500));
+    for cav in [Cavitation::Gumbel, Cavitation::Reynolds] {
+        let o = FilmOptions { cavitation: cav, ..Default::default() };
+        let s1 = JournalState::at_eccentricity(b.clearance_m, 0.6, 1.0, 314.0);
+        let s2 = JournalState::at_eccentricity(b.clearance_m, 0.6006, 1.0, 314.0);
+        let prm = SolverParams::default();
+        let mut p0 = vec![0.0; g.len()];
+        sor_solve(&Stencil::assemble(&b, &g, &o, &s1, &[]).unwrap(), &mut p0, &prm).unwrap();
+        let name = format!("{cav:?}").to_lowercase();
+        g1.bench_function(format!("sor_warm_{name}"), |bench| {
+            bench.iter_batched(
+                || p0.clone(),
+                |mut p| {
+                    let st = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap();
+                    sor_solve(&st, &mut p, &prm).unwrap()
+                },
+                BatchSize::SmallInput,
+            )
+        });
+        g1.bench_function(format!("sor_cold_{name}"), |bench| {
+            bench.iter(|| {
+                let mut p = vec![0.0; g.len()];
+                let st = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap();
+                sor_solve(&st, &mut p, &prm).unwrap()
+            })
+        });
+        let mut lu = make_backend(SolverKind::Lu, prm).unwrap();
+        g1.bench_function(format!("lu_{name}"), |bench| {
+            bench.iter(|| lu.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &g, options: &o, state: s2, p_inj_pa: &[] }]))
+        });
+    }
+    g1.finish();
+}
+
+fn batch(c: &mut Criterion) {
+    let b = unit_bearing(0.75);
+    let g = Grid::new(&b, GridSpec::default()).unwrap();
+    let o = FilmOptions::default();
+    let n = 1024;
+    let mut grp = c.benchmark_group("film_batch_1024");
+    grp.sample_size(10).measurement_time(Duration::from_secs(5)).throughput(Throughput::Elements(n as u64));
+    let mut sor = make_backend(SolverKind::Sor, SolverParams::default()).unwrap();
+    let mut step = 0usize;
+    grp.bench_function("sor_warm", |bench| {
+        bench.iter(|| {
+            step += 1;
+            let states: Vec<JournalState> = (0..n)
+                .map(|i| JournalState::at_eccentricity(b.clearance_m, 0.3 + 0.0004 * (i % 1000) as f64 + 1e-4 * (step % 2) as f64, 1.0, 314.0))
+                .collect();
+            let batch: Vec<FilmProblem> = states.iter().enumerate().map(|(i, s)| FilmProblem { slot: i, bearing: &b, grid: &g, options: &o, state: *s, p_inj_pa: &[] }).collect();
+            sor.solve_batch(&batch)
+        })
+    });
+    grp.finish();
+}
+
+criterion_group!(benches, single, batch);
+criterion_main!(benches);
