@@ -54,7 +54,11 @@
 //!   continuous, never adhesive). Penetration is below 0.5 % of the travel; areas and
 //!   volumes use the travel clamped to the stops. A penalty (not a projection) keeps the
 //!   right-hand side continuous, which the implicit integrator and its error control need.
-//! * Pressures are floored at 0 (cavitation: the lumped chambers cannot hold tension).
+//! * Cavitation: below 50 kPa ([`CAVITATION_KNEE_PA`]) the bulk modulus falls linearly to
+//!   1e-3 of Eq. 4.12 at 0 Pa ([`effective_bulk_modulus_pa`]), so a chamber expanding
+//!   without inflow stays near 0 Pa instead of holding tension. This is smooth (no
+//!   clamping: a clamp after each substep ratchets mass into the chamber when parts
+//!   oscillate). Pressures may dip a few Pa below 0 within the integrator tolerance.
 //!
 //! # Deviations from the printed equations (see module tests and the report)
 //! * Eq. 4.13 prints `√(2ρ|ΔP|)` (a mass flow); Eq. 4.24's `C* = C_d·A·√(2/ρ)` shows the
@@ -192,6 +196,17 @@ pub fn poiseuille_conductance_m3_s_pa(d_m: f64, l_m: f64, mu_pa_s: f64) -> f64 {
 /// converts to bar). Negative pressures use β(0).
 pub fn bulk_modulus_pa(p_pa: f64) -> f64 {
     1.2e9 * (1.0 + 0.6 * (p_pa.max(0.0) * 1e-5) / 600.0)
+}
+
+/// Pressure below which the lumped oil is treated as gas-laden [Pa] (module docs).
+pub const CAVITATION_KNEE_PA: f64 = 5e4;
+
+/// Bulk modulus used in the chamber equations: Eq. 4.12 above [`CAVITATION_KNEE_PA`],
+/// falling linearly to 1e-3 of it at 0 Pa and below (entrained air/vapour make the
+/// mixture soft at low pressure, Merritt 1967 §2.2). An expanding chamber with no
+/// inflow then approaches 0 Pa asymptotically instead of going to large tension.
+pub fn effective_bulk_modulus_pa(p_pa: f64) -> f64 {
+    bulk_modulus_pa(p_pa) * (p_pa / CAVITATION_KNEE_PA).clamp(1e-3, 1.0)
 }
 
 /// Regularised `sgn(Δ)·√|Δ|` [√Pa]: exact for `|Δ| ≥ dp_t`, odd cubic below (value and
@@ -350,15 +365,15 @@ impl Stepper {
         None
     }
 
-    /// Integrate `y' = f(t, y)` from `t0` over `dt`; `project` is applied after every
-    /// accepted substep (pressure floor).
+    /// Integrate `y' = f(t, y)` from `t0` over `dt`; `project(y_old, y_new)` is applied
+    /// after every accepted substep (bounds known a priori).
     fn advance(
         &mut self,
         t0: f64,
         dt: f64,
         y: &mut DVector<f64>,
         f: &dyn Fn(f64, &DVector<f64>) -> DVector<f64>,
-        project: &dyn Fn(&mut DVector<f64>),
+        project: &dyn Fn(&DVector<f64>, &mut DVector<f64>),
     ) -> Result<StepStats, InjectorError> {
         let n = y.len();
         let t_end = t0 + dt;
@@ -405,9 +420,9 @@ impl Stepper {
                 break Some((y1, err));
             };
             match result {
-                Some((y1, err)) if err <= 1.0 => {
+                Some((mut y1, err)) if err <= 1.0 => {
+                    project(y, &mut y1);
                     *y = y1;
-                    project(y);
                     t = if last { t_end } else { t + h };
                     st.accepted += 1;
                     let fac = (0.9 * err.max(1e-10).powf(-1.0 / 3.0)).clamp(0.2, 4.0);
@@ -436,13 +451,6 @@ impl Stepper {
     }
 }
 
-fn floor_pressures(y: &mut DVector<f64>, idx: &[usize]) {
-    for &i in idx {
-        if y[i] < 0.0 {
-            y[i] = 0.0;
-        }
-    }
-}
 
 // ---------------------------------------------------------------------------------------
 // Piezo-actuated injector, full model (Eq. 4.23)
@@ -494,17 +502,20 @@ pub struct PiezoParams {
     pub a_p_m2: f64,
     /// §4.2.1: discharge coefficient 0.6 for short sharp-edged orifices (Merritt 1967).
     pub cd: f64,
-    /// Assumed: inlet (Z) orifice supply → control chamber, Ø0.20 mm.
+    /// Assumed: inlet (Z) orifice supply → control chamber, Ø0.40 mm. Sets the closing
+    /// speed of the needle (`A_p·ẋ_nv ≈ Q_Z` at `P_cc ≈ 0.85·P_s`): ≈ 0.2 m/s at 10 MPa.
     pub d_z_m: f64,
-    /// Assumed: outlet (A) orifice control chamber → control valve, Ø0.30 mm. Larger than
-    /// Z so that with the valve open P_cc falls to ≈ 0.2·P_s, well below the opening
-    /// threshold (17/20)·P_s.
+    /// Assumed: outlet (A) orifice control chamber → control valve, Ø0.50 mm. Larger than
+    /// Z so that with the valve open P_cc falls to ≈ 0.34·P_s, well below the opening
+    /// threshold (17/20)·P_s; opening speed ≈ 0.5 m/s at 10 MPa.
     pub d_a_m: f64,
-    /// Assumed: control valve seat diameter, curtain area π·d·x_pz capped at A_cv;
-    /// default = diameter of A_cv (5.05 mm).
+    /// Assumed: control valve seat diameter 10 mm; curtain area π·d·x_pz (0.38 mm² at the
+    /// 12 µm stroke, larger than the A orifice so P_cv stays ≈ 0.07·P_s and the piezo
+    /// keeps the valve open up to ≈ 20 MPa), capped at A_cv.
     pub d_cv_seat_m: f64,
-    /// Assumed: control valve chamber volume, 10 mm³ (common-rail injector magnitudes,
-    /// Chung et al. 2008).
+    /// Assumed: control valve chamber volume, 50 mm³. The valve displaces A_cv × 13 µm =
+    /// 0.26 mm³ per stroke, so a smaller chamber makes the displacement term of Eq. 4.14
+    /// dominate (0.5 % volume change ≈ 6 MPa).
     pub v_cv_m3: f64,
     /// Assumed: control chamber volume at closed needle, 30 mm³.
     pub v_cc_m3: f64,
@@ -514,7 +525,8 @@ pub struct PiezoParams {
     pub theta_ns_deg: f64,
     /// Needle-seat area law (Eq. 4.20 by default).
     pub seat_law: SeatAreaLaw,
-    /// Assumed: needle lift stop 0.5 mm (Fig. 6.34 plots x_iv on a 0–1 mm axis).
+    /// Assumed: needle lift stop 0.3 mm (typical injector lift; Fig. 6.34 plots x_iv on a
+    /// 0–1 mm axis without a legible value).
     pub x_nv_max_m: f64,
     /// Return (tank) pressure P_t, 0 Pa gauge.
     pub p_tank_pa: f64,
@@ -553,15 +565,15 @@ impl Default for PiezoParams {
             rho_kg_m3: 900.0,
             a_p_m2: 20e-6,
             cd: 0.6,
-            d_z_m: 0.20e-3,
-            d_a_m: 0.30e-3,
-            d_cv_seat_m: (4.0 * a_cv / PI).sqrt(),
-            v_cv_m3: 10e-9,
+            d_z_m: 0.40e-3,
+            d_a_m: 0.50e-3,
+            d_cv_seat_m: 10e-3,
+            v_cv_m3: 50e-9,
             v_cc_m3: 30e-9,
             v_nv_m3: 50e-9,
             theta_ns_deg: 30.0,
             seat_law: SeatAreaLaw::Thesis,
-            x_nv_max_m: 0.5e-3,
+            x_nv_max_m: 0.3e-3,
             p_tank_pa: 0.0,
             dp_transition_pa: 1e4,
             k_stop_cv_n_m: 3.3e9,
@@ -654,7 +666,7 @@ impl PiezoInjector {
 
     fn rhs(p: &PiezoParams, x: &DVector<f64>, v_pz: f64, ps: f64, q_out: &dyn Fn(f64) -> f64) -> DVector<f64> {
         let (x1, x2, x3, x4) = (x[0], x[1], x[2], x[3]);
-        let (pcv, pcc, pinj) = (x[4].max(0.0), x[5].max(0.0), x[6]);
+        let (pcv, pcc, pinj) = (x[4], x[5], x[6]);
         let k33 = p.k33_n_m();
         let rho = p.rho_kg_m3;
         let dpt = p.dp_transition_pa;
@@ -679,9 +691,9 @@ impl PiezoInjector {
         let v_cc = p.v_cc_m3 - p.a_p_m2 * lift_nv;
         let v_nv = p.v_nv_m3 + p.a_ns_m2 * lift_nv;
         // dP/dt = −β/V (dV/dt − Q_in + Q_out), dV/dt signs: see module docs.
-        let dpcv = bulk_modulus_pa(pcv) / p.v_cv_m3 * (p.a_cv_m2 * x2 + q_a - q_t);
-        let dpcc = bulk_modulus_pa(pcc) / v_cc * (p.a_p_m2 * x4 + q_z - q_a);
-        let dpinj = bulk_modulus_pa(pinj) / v_nv * (-p.a_ns_m2 * x4 + q_nv - q_inj);
+        let dpcv = effective_bulk_modulus_pa(pcv) / p.v_cv_m3 * (p.a_cv_m2 * x2 + q_a - q_t);
+        let dpcc = effective_bulk_modulus_pa(pcc) / v_cc * (p.a_p_m2 * x4 + q_z - q_a);
+        let dpinj = effective_bulk_modulus_pa(pinj) / v_nv * (-p.a_ns_m2 * x4 + q_nv - q_inj);
         DVector::from_vec(vec![x2, a1, x4, a2, dpcv, dpcc, dpinj])
     }
 }
@@ -698,7 +710,7 @@ impl Injector for PiezoInjector {
         let ps = input.p_supply_pa;
         let p = self.p.clone();
         let f = |_t: f64, x: &DVector<f64>| Self::rhs(&p, x, v_pz, ps, q_out);
-        let st = self.stepper.advance(input.t_s, dt_s, &mut self.x, &f, &|y| floor_pressures(y, &[4, 5, 6]))?;
+        let st = self.stepper.advance(input.t_s, dt_s, &mut self.x, &f, &|_, _| {})?;
         let pinj = self.x[6];
         Ok(InjectorOutput {
             p_inj_pa: pinj,
@@ -731,8 +743,8 @@ pub struct PiezoSimpleParams {
     pub v_iv_m3: f64,
     /// `C_d` 0.6 (§4.2.1).
     pub cd: f64,
-    /// Maximum needle-seat area A_max [m²]: Eq. 4.20 at the 0.5 mm lift stop with the
-    /// Table 6.5 seat (≈ 3.1 mm²).
+    /// Maximum needle-seat area A_max [m²]: Eq. 4.20 at the 0.3 mm lift stop with the
+    /// Table 6.5 seat (≈ 1.9 mm²).
     pub a_max_m2: f64,
     /// Table 6.5: 900 kg/m³.
     pub rho_kg_m3: f64,
@@ -808,9 +820,19 @@ impl Injector for PiezoSimpleInjector {
         let f = |_t: f64, x: &DVector<f64>| {
             let pinj = x[0];
             let q_in = st_sig * cs * signed_sqrt_reg(ps - pinj, dpt);
-            DVector::from_element(1, bulk_modulus_pa(pinj) / v * (q_in - q_out(pinj)))
+            DVector::from_element(1, effective_bulk_modulus_pa(pinj) / v * (q_in - q_out(pinj)))
         };
-        let st = self.stepper.advance(input.t_s, dt_s, &mut self.x, &f, &|y| floor_pressures(y, &[0]))?;
+        // Scalar monotone ODE (dP/dt decreasing in P): the exact solution moves towards the
+        // equilibrium P* without crossing it. TR-BDF2 can overshoot P* by up to the
+        // tolerance; clamp each substep to [P_old, P*] so the bound (e.g. P_inj ≤ P_s when
+        // P_jb ≤ P_s) holds exactly.
+        let g = |pi: f64| st_sig * cs * signed_sqrt_reg(ps - pi, dpt) - q_out(pi);
+        let p_eq = solve_decreasing(&g, self.x[0], 1e5 + 0.1 * ps);
+        let proj = |y0: &DVector<f64>, y1: &mut DVector<f64>| {
+            let (lo, hi) = if y0[0] <= p_eq { (y0[0], p_eq) } else { (p_eq, y0[0]) };
+            y1[0] = y1[0].clamp(lo, hi);
+        };
+        let st = self.stepper.advance(input.t_s, dt_s, &mut self.x, &f, &proj)?;
         let pinj = self.x[0];
         Ok(InjectorOutput {
             p_inj_pa: pinj,
@@ -1072,7 +1094,7 @@ impl MechanicalInjector {
 
     fn rhs(p: &MechParams, input: &InjectorInput, t: f64, x: &DVector<f64>, q_out: &dyn Fn(f64) -> f64) -> DVector<f64> {
         let (x1, x2) = (x[0], x[1]);
-        let (pcp, pdv, pac, pinj) = (x[2].max(0.0), x[3].max(0.0), x[4].max(0.0), x[5]);
+        let (pcp, pdv, pac, pinj) = (x[2], x[3], x[4], x[5]);
         let (rho, dpt, ps) = (p.rho_kg_m3, p.dp_transition_pa, input.p_supply_pa);
         // Needle, Eq. 4.31.
         let c_nv = 2.0 * (p.k_stop_nv_n_m * p.m_s3_kg).sqrt();
@@ -1093,10 +1115,10 @@ impl MechanicalInjector {
         let q_nv = orifice_flow_m3_s(p.cd * a_seat, pac - pinj, rho, dpt);
         let q_inj = q_out(pinj);
         let v_nv = p.v_nv_m3 + p.a_ns_m2 * lift;
-        let dpcp = bulk_modulus_pa(pcp) / v_cp * (p.a_cp_m2 * zdot + q_cp_in - q_cp_dv);
-        let dpdv = bulk_modulus_pa(pdv) / p.v_dv_m3 * (q_cp_dv - q_dv_ac);
-        let dpac = bulk_modulus_pa(pac) / p.v_ac_m3 * (q_dv_ac - q_nv);
-        let dpinj = bulk_modulus_pa(pinj) / v_nv * (-p.a_ns_m2 * x2 + q_nv - q_inj);
+        let dpcp = effective_bulk_modulus_pa(pcp) / v_cp * (p.a_cp_m2 * zdot + q_cp_in - q_cp_dv);
+        let dpdv = effective_bulk_modulus_pa(pdv) / p.v_dv_m3 * (q_cp_dv - q_dv_ac);
+        let dpac = effective_bulk_modulus_pa(pac) / p.v_ac_m3 * (q_dv_ac - q_nv);
+        let dpinj = effective_bulk_modulus_pa(pinj) / v_nv * (-p.a_ns_m2 * x2 + q_nv - q_inj);
         DVector::from_vec(vec![x2, a, dpcp, dpdv, dpac, dpinj])
     }
 }
@@ -1107,7 +1129,7 @@ impl Injector for MechanicalInjector {
         let p = self.p.clone();
         let inp = *input;
         let f = |t: f64, x: &DVector<f64>| Self::rhs(&p, &inp, t, x, q_out);
-        let st = self.stepper.advance(input.t_s, dt_s, &mut self.x, &f, &|y| floor_pressures(y, &[2, 3, 4, 5]))?;
+        let st = self.stepper.advance(input.t_s, dt_s, &mut self.x, &f, &|_, _| {})?;
         let pinj = self.x[5];
         Ok(InjectorOutput {
             p_inj_pa: pinj,
@@ -1265,7 +1287,7 @@ impl MechanicalSimpleInjector {
     }
 
     fn rhs(p: &MechSimpleParams, input: &InjectorInput, t: f64, x: &DVector<f64>, q_out: &dyn Fn(f64) -> f64) -> DVector<f64> {
-        let (pcp, pac) = (x[0].max(0.0), x[1].max(0.0));
+        let (pcp, pac) = (x[0], x[1]);
         let (rho, dpt, ps) = (p.rho_kg_m3, p.dp_transition_pa, input.p_supply_pa);
         let crank = input.crank_deg + input.omega_rad_s * (t - input.t_s) * 180.0 / PI;
         let (z, dz) = p.cam.eval(p.cam_ratio * crank + p.cam_phase_deg);
@@ -1275,8 +1297,8 @@ impl MechanicalSimpleInjector {
         let q_dv = orifice_flow_m3_s(p.cd * circle_area(p.d_dv_m), pcp - pac, rho, dpt);
         let q_inj = if input.drive_open { q_out(Self::p_inj_of(p, true, pac, q_out)) } else { 0.0 };
         let v_cp = p.v_cp0_m3 - p.a_cp_m2 * z;
-        let dpcp = bulk_modulus_pa(pcp) / v_cp * (p.a_cp_m2 * zdot + q_in - q_dv);
-        let dpac = bulk_modulus_pa(pac) / p.v_ac_m3 * (q_dv - q_inj);
+        let dpcp = effective_bulk_modulus_pa(pcp) / v_cp * (p.a_cp_m2 * zdot + q_in - q_dv);
+        let dpac = effective_bulk_modulus_pa(pac) / p.v_ac_m3 * (q_dv - q_inj);
         DVector::from_vec(vec![dpcp, dpac])
     }
 }
@@ -1287,7 +1309,7 @@ impl Injector for MechanicalSimpleInjector {
         let p = self.p.clone();
         let inp = *input;
         let f = |t: f64, x: &DVector<f64>| Self::rhs(&p, &inp, t, x, q_out);
-        let st = self.stepper.advance(input.t_s, dt_s, &mut self.x, &f, &|y| floor_pressures(y, &[0, 1]))?;
+        let st = self.stepper.advance(input.t_s, dt_s, &mut self.x, &f, &|_, _| {})?;
         let pac = self.x[1];
         self.p_inj = if input.drive_open {
             Self::p_inj_of(&self.p, true, pac, q_out)
@@ -1403,12 +1425,12 @@ mod tests {
         // y' = -y, y(0) = 1 → e^{-1}; with rtol tight the result is accurate.
         let mut st = Stepper::new(1e-8, vec![1e-12], 1e-3);
         let mut y = DVector::from_element(1, 1.0);
-        st.advance(0.0, 1.0, &mut y, &|_t, y| -y.clone(), &|_| {}).unwrap();
+        st.advance(0.0, 1.0, &mut y, &|_t, y| -y.clone(), &|_, _| {}).unwrap();
         assert!((y[0] - (-1.0f64).exp()).abs() < 1e-6, "{}", y[0]);
         // Very stiff: y' = -1e9 (y - cos t): follows cos t without tiny steps.
         let mut st = Stepper::new(1e-5, vec![1e-8], 1e-3);
         let mut y = DVector::from_element(1, 0.0);
-        let stats = st.advance(0.0, 1.0, &mut y, &|t, y| DVector::from_element(1, -1e9 * (y[0] - t.cos())), &|_| {}).unwrap();
+        let stats = st.advance(0.0, 1.0, &mut y, &|t, y| DVector::from_element(1, -1e9 * (y[0] - t.cos())), &|_, _| {}).unwrap();
         assert!((y[0] - 1f64.cos()).abs() < 1e-5);
         assert!(stats.accepted < 2000, "{stats:?}");
     }
