@@ -58,7 +58,7 @@
 //!   1e-3 of Eq. 4.12 at 0 Pa ([`effective_bulk_modulus_pa`]), so a chamber expanding
 //!   without inflow stays near 0 Pa instead of holding tension. This is smooth (no
 //!   clamping: a clamp after each substep ratchets mass into the chamber when parts
-//!   oscillate). Pressures may dip a few Pa below 0 within the integrator tolerance.
+//!   oscillate). Pressures may dip a few kPa below 0 (within the knee).
 //!
 //! # Deviations from the printed equations (see module tests and the report)
 //! * Eq. 4.13 prints `√(2ρ|ΔP|)` (a mass flow); Eq. 4.24's `C* = C_d·A·√(2/ρ)` shows the
@@ -102,6 +102,9 @@ pub struct InjectorInput {
     /// Time at the start of the step [s].
     pub t_s: f64,
     /// Square drive (piezo at `v_pz_max_v`, or `S_T = 1`); held constant over the step.
+    /// Sample the rule at the step *midpoint* (`θc + Δθ/2`): then window edges lying on
+    /// the step grid switch at the same instant for every `dt` (sampling at the step start
+    /// with inclusive windows delays the closing by one step).
     pub drive_open: bool,
     /// Supply (rail) pressure `P_s` [Pa]; for the mechanical injector the feed pressure.
     pub p_supply_pa: f64,
