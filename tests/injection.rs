@@ -495,14 +495,15 @@ proptest! {
         for (i, &d) in drive.iter().enumerate() {
             let o = inj.step_linear(dt, &InjectorInput::new(i as f64 * dt, d, ps), g, pjb_frac * ps).unwrap();
             prop_assert!(o.p_inj_pa.is_finite());
-            prop_assert!(o.p_inj_pa <= 1.01 * ps, "P_inj {} > P_s {}", o.p_inj_pa, ps);
+            prop_assert!(o.p_inj_pa <= ps + dp_sac, "P_inj {} > P_s {} + {}", o.p_inj_pa, ps, dp_sac);
             prop_assert!(o.p_inj_pa >= 0.0);
         }
     }
 
-    /// Full piezo model, P_jb ≤ P_s: the injection pressure stays below P_s except for the
-    /// sac compression when the needle seats (dV_nv/dt = A_ns·ẋ_nv, relieved only through
-    /// the closing seat and G): < 1 % (0.11 % seen with G = 1e-13). The control
+    /// Full piezo model, P_jb ≤ P_s: the injection pressure exceeds P_s only by the sac
+    /// compression when the needle seats (Eq. 4.23 row 7's dV_nv/dt = A_ns·ẋ_nv, relieved
+    /// only through the closing seat and G; seen up to 2.8 % with G ≈ 4e-13 and
+    /// P_jb ≈ P_s), bounded by β·A_ns·x_max/V_nv. The control
     /// volumes can, transiently: opening the valve displaces A_cv·x_pz (0.26 mm³) into
     /// V_cv (Eq. 4.14's dV/dt term), bounded by β·A_cv·x_free/V_cv. Tension stays within
     /// the cavitation knee.
@@ -516,13 +517,14 @@ proptest! {
         let par = PiezoParams { p_inj_init_pa: pjb_frac * ps, ..Default::default() };
         let x_free = par.d33_m_v * par.n_pz * par.v_pz_max_v;
         let dp_disp = bulk_modulus_pa(2.0 * ps) * par.a_cv_m2 * x_free / par.v_cv_m3;
+        let dp_sac = bulk_modulus_pa(2.0 * ps) * par.a_ns_m2 * par.x_nv_max_m / par.v_nv_m3;
         let mut inj = PiezoInjector::new(par, ps).unwrap();
         let dt = 10f64.powf(dt_log);
         for (i, &d) in drive.iter().enumerate() {
             let o = inj.step_linear(dt, &InjectorInput::new(i as f64 * dt, d, ps), g, pjb_frac * ps).unwrap();
             let s = inj.state();
             prop_assert!(s.iter().all(|v| v.is_finite()));
-            prop_assert!(o.p_inj_pa <= 1.01 * ps, "P_inj {} > P_s {}", o.p_inj_pa, ps);
+            prop_assert!(o.p_inj_pa <= ps + dp_sac, "P_inj {} > P_s {} + {}", o.p_inj_pa, ps, dp_sac);
             prop_assert!(s[4] <= ps + dp_disp && s[5] <= ps + dp_disp, "P_cv {} P_cc {} P_s {}", s[4], s[5], ps);
             for &pr in &s[4..7] {
                 prop_assert!(pr >= -0.2 * CAVITATION_KNEE_PA, "tension {}", pr);
