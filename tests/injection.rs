@@ -495,7 +495,7 @@ proptest! {
         for (i, &d) in drive.iter().enumerate() {
             let o = inj.step_linear(dt, &InjectorInput::new(i as f64 * dt, d, ps), g, pjb_frac * ps).unwrap();
             prop_assert!(o.p_inj_pa.is_finite());
-            prop_assert!(o.p_inj_pa <= ps + dp_sac, "P_inj {} > P_s {} + {}", o.p_inj_pa, ps, dp_sac);
+            prop_assert!(o.p_inj_pa <= ps, "P_inj {} > P_s {}", o.p_inj_pa, ps);
             prop_assert!(o.p_inj_pa >= 0.0);
         }
     }
