@@ -24,3 +24,5 @@ pub use cavitation::Cavitation;
 pub use film::FilmResult;
 pub use grid::{Grid, GridSpec};
 pub use reynolds::{CircumferentialBoundary, FilmError, FilmOptions};
+pub mod injection;
+pub mod injector;
