@@ -7,3 +7,6 @@
 //! Sign conventions used throughout the crate: the inertial frame (X, Y) sits at the
 //! bearing centre, X along the cylinder axis; bearing angle Θ is measured from +X
 //! towards +Y, which is also the positive sense of crank/journal rotation (θc, Ω).
+
+pub mod loads;
+pub mod mechanism;
