@@ -390,13 +390,13 @@ impl CylinderPressure {
     /// Default compressor cycle for [`SliderCrank::thesis_compressor`].
     ///
     /// Fig. 6.2 (after Cho and Moon, 2005) only shows a curve peaking just under 10 bar near
-    /// TDC. Assumptions: suction 1.0 bar; the discharge pressure is CALIBRATED (8.6 bar) so that
-    /// the case-I bearing load at TDC matches the thesis' 213 N with the hermetic shell (crankcase)
-    /// at suction pressure; exponents and clearance ratio are the documented defaults.
+    /// TDC. Assumptions: suction 1.0 bar; the discharge pressure is CALIBRATED (9.53 bar) so that
+    /// the case-I bearing load at TDC matches the thesis' 213 N (Fig. 6.7a) with the hermetic
+    /// shell (crankcase) at suction pressure; exponents and clearance ratio are the defaults.
     pub fn thesis_compressor() -> Self {
         Self::Compressor(CompressorCycle {
             suction_pressure_pa: 1.0e5,
-            discharge_pressure_pa: 8.6e5,
+            discharge_pressure_pa: 9.53e5,
             compression_exponent: default_n_comp(),
             reexpansion_exponent: default_n_comp(),
             clearance_ratio: default_clearance(),
@@ -406,10 +406,12 @@ impl CylinderPressure {
     /// Default engine cycle for [`SliderCrank::thesis_engine`] (Fig. 6.14).
     ///
     /// The thesis gives only the curves (peak ≲ 4 MPa near firing TDC at 2400–3600 rpm).
-    /// Assumptions: SI engine (peak ≲ 4 MPa), compression ratio 9, combustion from 330° over
-    /// 45°, EVO at 530° with 60° blowdown. Q was CALIBRATED at 3000 rpm so that the case-I
-    /// bearing load matches 15198 N at θ = 360°; the blowdown placement gives ≈ 2 bar at 540°
-    /// (6570 N target). Other speeds use the same crank-angle combustion (the thesis gives no
+    /// Assumptions: SI engine (peak ≲ 4 MPa), compression ratio 9, intake 1 bar, exhaust 1.1 bar.
+    /// CALIBRATED at 3000 rpm against the thesis' case-I-equivalent bearing loads (Fig. 6.27):
+    /// Q = 538.6 J gives 33.9 bar at θ = 360° (15198 N); combustion start 320° and duration 45°
+    /// keep the peak at ≈ 3.4 MPa (Fig. 6.14 stays under 4 MPa) while EVO at 530° with 60°
+    /// blowdown leaves ≈ 2.0 bar at 540° (6570 N). The early combustion phasing (50 % burned
+    /// ≈ 17° before TDC) is an artefact of fitting the load exactly at TDC, not engine data. Other speeds use the same crank-angle combustion (the thesis gives no
     /// data to do better), so `speed_rpm` only selects the documented calibration point.
     pub fn thesis_engine(speed_rpm: f64) -> Self {
         let _ = speed_rpm;
@@ -419,8 +421,8 @@ impl CylinderPressure {
             exhaust_pressure_pa: default_p_exh(),
             compression_exponent: default_nc(),
             expansion_exponent: default_ne(),
-            heat_release_j: 560.0,
-            combustion_start_deg: 330.0,
+            heat_release_j: 538.6,
+            combustion_start_deg: 320.0,
             combustion_duration_deg: 45.0,
             wiebe_a: default_wiebe_a(),
             wiebe_m: default_wiebe_m(),
@@ -436,11 +438,17 @@ impl SliderCrank {
     /// From the thesis: r_c = 7.5 mm, m_c = 0.1 kg, I_cz = 5e-3 kg·m² (crank with motor rotor),
     /// m_cr = 0.1 kg, I_crz = 1.7e-5 kg·m², D_p = 23 mm (A_p = 415.5 mm², J1), m_p = 0.043 kg,
     /// h_p = 10 mm (J1/J2), e_c = 5 mm (J2; J1 gives the unbalance as m_ub = 0.05 kg at 5 mm).
-    /// Assumptions (not in the thesis):
-    /// * rod length l = 30 mm (l/r_c = 4, typical of small hermetic compressors) and the rod
-    ///   mass centre at r_cr = 18 mm from the piston pin (60 %: the big-end eye is heavier);
+    /// Assumptions (not in the thesis), the first two CALIBRATED so that the case-I bearing load
+    /// matches the film forces the thesis quotes in Fig. 6.7 (53 N at θc = 270°, 118 N at
+    /// θc = 360°; both are pure inertia loads with the shell at suction pressure):
+    /// * rod length l = 44 mm (l/r_c ≈ 5.9) with the rod mass centre at mid-length,
+    ///   r_cr = 22 mm. A shorter rod (l/r_c = 4) cannot give 53 N and 118 N together unless the
+    ///   rod's mass centre sits next to the piston pin;
+    /// * crank mass-centre eccentricity e_c = 2.6 mm on the crank-pin side (phase 0, as Eq. 2.15
+    ///   writes it), instead of J2's 5 mm (with 5 mm the load at θc = 270° is ≈ 75 N). Note that
+    ///   paper J3 quotes 120 N at θc = 270° for (apparently) the same machine, which no
+    ///   parameter set here reconciles with the thesis' 53 N; the thesis value was used;
     /// * I_crz taken about the rod's mass centre (the table does not say which point);
-    /// * the crank mass centre lies on the crank-pin side (phase 0), as Eq. 2.15 writes it;
     /// * vertical crankshaft: gravity (0, 0, −g0), as App. A;
     /// * crankcase (shell) at the suction pressure of [`CylinderPressure::thesis_compressor`]
     ///   (hermetic shell is filled with suction gas);
@@ -448,14 +456,14 @@ impl SliderCrank {
     pub fn thesis_compressor() -> Self {
         Self {
             crank_radius_m: 7.5e-3,
-            rod_length_m: 30.0e-3,
-            rod_cm_from_piston_pin_m: 18.0e-3,
+            rod_length_m: 44.0e-3,
+            rod_cm_from_piston_pin_m: 22.0e-3,
             rod_mass_kg: 0.1,
             rod_inertia_cm_kg_m2: 1.7e-5,
             piston_mass_kg: 0.043,
             piston_area_m2: PI * 0.023 * 0.023 / 4.0,
             crank_mass_kg: 0.1,
-            crank_cm_eccentricity_m: 5.0e-3,
+            crank_cm_eccentricity_m: 2.6e-3,
             crank_cm_phase_rad: 0.0,
             crank_inertia_kg_m2: 5.0e-3,
             crank_pin_axial_offset_m: 10.0e-3,
@@ -475,7 +483,7 @@ impl SliderCrank {
     ///   which the usual two-mass rod model is exact;
     /// * crank inertia (with flywheel share) 0.05 kg·m² — it does not affect the load at a
     ///   prescribed speed;
-    /// * crank mass centre at 5.8 mm on the counterweight side (phase π), CALIBRATED so that the
+    /// * crank mass centre at 5.97 mm on the counterweight side (phase π), CALIBRATED so that the
     ///   case-I load at 3000 rpm matches the thesis' 5840 N at BDC (θ = 180°);
     /// * h_p = 0 (single main bearing in the rod plane, as App. A);
     /// * horizontal crankshaft, cylinder pointing up (+X): gravity (−g0, 0, 0);
@@ -491,7 +499,7 @@ impl SliderCrank {
             piston_mass_kg: 0.5,
             piston_area_m2: PI * 0.096 * 0.096 / 4.0,
             crank_mass_kg: 5.0,
-            crank_cm_eccentricity_m: 5.8e-3,
+            crank_cm_eccentricity_m: 5.97e-3,
             crank_cm_phase_rad: PI,
             crank_inertia_kg_m2: 0.05,
             crank_pin_axial_offset_m: 0.0,
@@ -519,7 +527,7 @@ mod tests {
         let m = SliderCrank::thesis_compressor();
         let p = CylinderPressure::thesis_compressor();
         assert_eq!(p.cycle_deg(), 360.0);
-        assert!((p.pressure_pa(0.0, &m) - 8.6e5).abs() < 1.0); // TDC: discharge
+        assert!((p.pressure_pa(0.0, &m) - 9.53e5).abs() < 1.0); // TDC: discharge
         assert!((p.pressure_pa(180.0, &m) - 1.0e5).abs() < 1.0); // BDC: suction
         assert!((p.pressure_pa(90.0, &m) - 1.0e5).abs() < 1.0); // suction stroke
         // compression stroke rises monotonically

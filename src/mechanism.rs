@@ -20,22 +20,22 @@
 //! `f_C` = force crank → support at C (case I: the bearing load; case II: only the axial part
 //! `f_Cz`, the radial part being minus the given film force), `M_C` = moment crank → support
 //! about X, Y. Gravity `g` is a 3-vector (App. A uses g along −Z, vertical crankshaft).
-//! 1–3. piston (Eq. 2.18): `m_p ẍ_B = −f_Bx − (P − P_case) A_p + m_p g_x`, `0 = −f_By + N_y + m_p g_y`,
-//!    `0 = −f_Bz + N_z + m_p g_z`.
-//! 4–6. rod forces (Eq. 2.16): `m_cr a_cr = f_B − f_A + m_cr g`, with
-//!    `a_cr = {ẍ_B + r_cr(α̇² cos α + α̈ sin α), r_cr(α̈ cos α − α̇² sin α), 0}` (r_cr measured from B).
-//! 7. rod out-of-plane moment about B (rod pins carry no bending moment): `l f_Az = r_cr m_cr g_z`.
-//! 8. rod moment about B, Z (Eq. 2.17): `l sα f_Ax + l cα f_Ay + m_cr r_cr sα ẍ_B + I_B α̈
-//!    = m_cr r_cr (cα g_y + sα g_x)`, `I_B = I_cr,cm + m_cr r_cr²`.
-//! 9–11. crank forces (Eq. 2.14): `m_c a_cm = f_A − f_C + m_c g` (case I) or
-//!    `m_c a_cm = f_A + F_film + m_c g − f_Cz ẑ` (case II); the crank centre of mass sits at
-//!    `e_c` from C at angle `θ + φ_c`, so `a_cm = a_C + e_c (θ̈ (−sψ, cψ) − θ̇² (cψ, sψ))`, ψ = θ + φ_c.
-//!    This is the thesis' separate unbalance force `f_ub` of Eq. 2.14 written as the motion of
-//!    the crank's mass centre.
-//! 12–13. crank moments about C, X and Y (Eq. 2.15, no tilt): `M_C = r_A × f_A + r_cm × m_c g`.
-//! 14. crank moment about C, Z (Eq. 2.15): `I_cz θ̈ + rc sθ f_Ax − rc cθ f_Ay − τ_z
-//!    + m_c e_c (cψ ÿ_C − sψ ẍ_C) = m_c e_c (cψ g_y − sψ g_x) + τ_film`.
-//! 15–16. acceleration constraints (Eq. 2.8 / 2.11).
+//! * rows 1–3: piston (Eq. 2.18): `m_p ẍ_B = −f_Bx − (P − P_case) A_p + m_p g_x`, `0 = −f_By + N_y + m_p g_y`,
+//!   `0 = −f_Bz + N_z + m_p g_z`.
+//! * rows 4–6: rod forces (Eq. 2.16): `m_cr a_cr = f_B − f_A + m_cr g`, with
+//!   `a_cr = {ẍ_B + r_cr(α̇² cos α + α̈ sin α), r_cr(α̈ cos α − α̇² sin α), 0}` (r_cr measured from B).
+//! * row 7: rod out-of-plane moment about B (rod pins carry no bending moment): `l f_Az = r_cr m_cr g_z`.
+//! * row 8: rod moment about B, Z (Eq. 2.17): `l sα f_Ax + l cα f_Ay + m_cr r_cr sα ẍ_B + I_B α̈
+//!   = m_cr r_cr (cα g_y + sα g_x)`, `I_B = I_cr,cm + m_cr r_cr²`.
+//! * rows 9–11: crank forces (Eq. 2.14): `m_c a_cm = f_A − f_C + m_c g` (case I) or
+//!   `m_c a_cm = f_A + F_film + m_c g − f_Cz ẑ` (case II); the crank centre of mass sits at
+//!   `e_c` from C at angle `θ + φ_c`, so `a_cm = a_C + e_c (θ̈ (−sψ, cψ) − θ̇² (cψ, sψ))`, ψ = θ + φ_c.
+//!   This is the thesis' separate unbalance force `f_ub` of Eq. 2.14 written as the motion of
+//!   the crank's mass centre.
+//! * rows 12–13: crank moments about C, X and Y (Eq. 2.15, no tilt): `M_C = r_A × f_A + r_cm × m_c g`.
+//! * row 14: crank moment about C, Z (Eq. 2.15): `I_cz θ̈ + rc sθ f_Ax − rc cθ f_Ay − τ_z
+//!   + m_c e_c (cψ ÿ_C − sψ ẍ_C) = m_c e_c (cψ g_y − sψ g_x) + τ_film`.
+//! * rows 15–16: acceleration constraints (Eq. 2.8 / 2.11).
 //!
 //! Unknown vectors (orders as `b(I)`, `b(II)` of Eq. 2.19):
 //! * case I : `{f_Bx, f_By, f_Bz, N_y, N_z, f_Ax, f_Ay, f_Az, f_Cx, f_Cy, f_Cz, M_Cx, M_Cy, θ̈, ẍ_B, α̈}`
