@@ -407,7 +407,7 @@ impl CylinderPressure {
     ///
     /// The thesis gives only the curves (peak ≲ 4 MPa near firing TDC at 2400–3600 rpm).
     /// Assumptions: SI engine (peak ≲ 4 MPa), compression ratio 9, intake 1 bar, exhaust 1.1 bar.
-    /// CALIBRATED at 3000 rpm against the thesis' case-I-equivalent bearing loads (Fig. 6.27):
+    /// CALIBRATED at 3000 rpm against the thesis' case-I-equivalent bearing loads (Fig. 6.28):
     /// Q = 538.6 J gives 33.9 bar at θ = 360° (15198 N); combustion start 320° and duration 45°
     /// keep the peak at ≈ 3.4 MPa (Fig. 6.14 stays under 4 MPa) while EVO at 530° with 60°
     /// blowdown leaves ≈ 2.0 bar at 540° (6570 N). The early combustion phasing (50 % burned
@@ -439,7 +439,7 @@ impl SliderCrank {
     /// m_cr = 0.1 kg, I_crz = 1.7e-5 kg·m², D_p = 23 mm (A_p = 415.5 mm², J1), m_p = 0.043 kg,
     /// h_p = 10 mm (J1/J2), e_c = 5 mm (J2; J1 gives the unbalance as m_ub = 0.05 kg at 5 mm).
     /// Assumptions (not in the thesis), the first two CALIBRATED so that the case-I bearing load
-    /// matches the film forces the thesis quotes in Fig. 6.7 (53 N at θc = 270°, 118 N at
+    /// matches the film forces the thesis quotes in Fig. 6.7 (213 N at θc = 180° via the pressure, 53 N at θc = 270°, 118 N at
     /// θc = 360°; both are pure inertia loads with the shell at suction pressure):
     /// * rod length l = 44 mm (l/r_c ≈ 5.9) with the rod mass centre at mid-length,
     ///   r_cr = 22 mm. A shorter rod (l/r_c = 4) cannot give 53 N and 118 N together unless the

@@ -162,9 +162,9 @@ impl TorqueSpeedCurve {
     ///
     /// APPROXIMATE: the thesis gives only the plot (2500–3000 rpm, 0–1.5 N·m), no numbers.
     /// The points follow the usual induction-motor shape between breakdown and synchronous
-    /// speed (3000 rpm, 2-pole 50 Hz, zero torque) and were placed so that the mean torque the
-    /// default compressor cycle needs (≈ 0.35 N·m, see `loads`) is delivered near the thesis'
-    /// operating speed Ω = 312 rad/s = 2980 rpm (Table 6.1).
+    /// speed (3000 rpm, 2-pole 50 Hz, zero torque). With the default compressor cycle of
+    /// `crate::loads` the mean drive torque is ≈ 0.20 N·m, which this curve delivers at
+    /// ≈ 2985 rpm, close to the thesis' operating speed Ω = 312 rad/s = 2980 rpm (Table 6.1).
     pub fn thesis_compressor_motor() -> Self {
         Self {
             points_rpm_n_m: vec![
