@@ -26,3 +26,5 @@ pub use grid::{Grid, GridSpec};
 pub use reynolds::{CircumferentialBoundary, FilmError, FilmOptions};
 pub mod injection;
 pub mod injector;
+pub mod loads;
+pub mod mechanism;
