@@ -28,3 +28,4 @@ pub mod injection;
 pub mod injector;
 pub mod loads;
 pub mod mechanism;
+pub mod cycle;

@@ -1,0 +1,346 @@
+//! Coupled machine cycle: slider-crank (case II, crank centre carried by the main-bearing
+//! film) time-stepped with the film until the journal orbit is periodic (thesis Ch. 5).
+//!
+//! Scheme (thesis §5.1.4): implicit Newmark (average acceleration, γ = ½, β = ¼) on the
+//! crank-centre coordinates q = (x_C, y_C), with a Heun predictor and fixed-point corrector
+//! iterations on the film force:
+//!
+//! * predictor: q̇* = q̇ₙ + Δt aₙ, q* = qₙ + Δt q̇ₙ, a* = a(q*, q̇*); Heun:
+//!   q̇⁰ = q̇ₙ + Δt/2 (aₙ + a*), q⁰ = qₙ + Δt/2 (q̇ₙ + q̇⁰)
+//! * corrector k: aᵏ = a(qᵏ, q̇ᵏ) (one film solve), q̇ᵏ⁺¹ = q̇ₙ + Δt/2 (aₙ + aᵏ),
+//!   qᵏ⁺¹ = qₙ + Δt q̇ₙ + Δt²/4 (aₙ + aᵏ), until |qᵏ⁺¹ − qᵏ| < tol.
+//!
+//! The crank speed is prescribed (θ = θ₀ + Ω t) — the thesis's engine runs at fixed speeds.
+//! Cycles are repeated until the orbit of one cycle differs from the previous one by less
+//! than `periodic_tol` × clearance at every step; the last cycle is reported.
+
+use crate::bearing::JournalState;
+use crate::film::FilmResult;
+use crate::loads::CylinderPressure;
+use crate::mechanism::{Case, MechError, MechState, SliderCrank};
+use crate::reynolds::FilmError;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+use thiserror::Error;
+
+/// Time-integration settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CycleSettings {
+    /// Time-stepping scheme. Default `newton`: the thesis's fixed-point corrector only
+    /// converges for Δt < 2m/c_film (≈ 2 µs for the engine: 20 000 steps per cycle).
+    #[serde(default)]
+    pub scheme: Scheme,
+    /// Time steps per machine cycle (360° or 720°). 2880: 0.25° per step at 720°, Δt =
+    /// 14 µs at 3000 rpm, inside the thesis's 1e-6…1e-3 s and below 2m/c_film of the engine.
+    #[serde(default = "d_steps")]
+    pub steps_per_cycle: usize,
+    /// Cycles before giving up on periodicity. 30: orbits settle in 5–15 cycles here.
+    #[serde(default = "d_max_cycles")]
+    pub max_cycles: usize,
+    /// Orbit change between consecutive cycles, as a fraction of the clearance, below
+    /// which the orbit counts as periodic. 1e-3: 0.03 µm on a 30 µm clearance.
+    #[serde(default = "d_periodic")]
+    pub periodic_tol: f64,
+    /// Corrector convergence, as a fraction of the clearance. 1e-6.
+    #[serde(default = "d_corr_tol")]
+    pub corrector_tol: f64,
+    /// Corrector iterations per step before the step fails. 50.
+    #[serde(default = "d_corr_max")]
+    pub max_correctors: usize,
+}
+
+fn d_steps() -> usize {
+    2880
+}
+fn d_max_cycles() -> usize {
+    30
+}
+fn d_periodic() -> f64 {
+    1e-3
+}
+fn d_corr_tol() -> f64 {
+    1e-6
+}
+fn d_corr_max() -> usize {
+    50
+}
+
+impl Default for CycleSettings {
+    fn default() -> Self {
+        CycleSettings {
+            scheme: Scheme::default(),
+            steps_per_cycle: d_steps(),
+            max_cycles: d_max_cycles(),
+            periodic_tol: d_periodic(),
+            corrector_tol: d_corr_tol(),
+            max_correctors: d_corr_max(),
+        }
+    }
+}
+
+/// Time-stepping scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Scheme {
+    /// Thesis §5.1.4: Newmark + Heun predictor + fixed-point corrector on the film force.
+    /// Needs Δt below the film's damping time (2 m / c_film).
+    Heun,
+    /// Newmark (average acceleration) solved by Newton on q_{n+1}, with the 2×2 Jacobian of
+    /// the acceleration w.r.t. (q, q̇) from finite differences of the film each iteration.
+    /// Unconditionally stable, so Δt follows the load, not the film stiffness.
+    #[default]
+    Newton,
+}
+
+/// Why a cycle failed (recorded as the candidate's reason).
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum CycleError {
+    #[error("film at crank angle {crank_deg:.2}°: {source}")]
+    Film { crank_deg: f64, source: FilmError },
+    #[error("mechanism at crank angle {crank_deg:.2}°: {source}")]
+    Mechanism { crank_deg: f64, source: MechError },
+    #[error("corrector did not converge at crank angle {crank_deg:.2}° after {iterations} iterations (change {change_m:.3e} m); use more steps per cycle")]
+    Corrector { crank_deg: f64, iterations: usize, change_m: f64 },
+    #[error("orbit not periodic after {cycles} cycles (last change {change:.3e} of the clearance)")]
+    NotPeriodic { cycles: usize, change: f64 },
+    #[error("settings: {0}")]
+    Settings(String),
+}
+
+/// One output step of the final cycle.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CycleSample {
+    pub crank_deg: f64,
+    pub x_m: f64,
+    pub y_m: f64,
+    pub vx_m_s: f64,
+    pub vy_m_s: f64,
+    pub film: FilmResult,
+    pub cylinder_pressure_pa: f64,
+}
+
+/// Result of a periodic cycle.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CycleResult {
+    pub samples: Vec<CycleSample>,
+    pub cycles: usize,
+    pub film_solves: usize,
+    pub clearance_m: f64,
+}
+
+impl CycleResult {
+    /// Lowest minimum film thickness over the cycle and its crank angle.
+    pub fn h_min(&self) -> (f64, f64) {
+        self.samples.iter().map(|s| (s.film.h_min_m, s.crank_deg)).fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a })
+    }
+    /// Highest film pressure and its crank angle.
+    pub fn p_max(&self) -> (f64, f64) {
+        self.samples.iter().map(|s| (s.film.p_max_pa, s.crank_deg)).fold((f64::NEG_INFINITY, 0.0), |a, b| if b.0 > a.0 { b } else { a })
+    }
+    pub fn film_force_max_n(&self) -> f64 {
+        self.samples.iter().map(|s| s.film.force_n()).fold(0.0, f64::max)
+    }
+    /// Cycle-averaged friction power (Eq. 3.15), W.
+    pub fn friction_power_avg_w(&self) -> f64 {
+        self.samples.iter().map(|s| s.film.friction_power_w).sum::<f64>() / self.samples.len() as f64
+    }
+    /// RMS journal-centre speed over the cycle, m/s.
+    pub fn v_rms_m_s(&self) -> f64 {
+        (self.samples.iter().map(|s| s.vx_m_s * s.vx_m_s + s.vy_m_s * s.vy_m_s).sum::<f64>() / self.samples.len() as f64).sqrt()
+    }
+}
+
+/// The film as the integrator sees it: a force for a journal state.
+pub trait FilmForce {
+    fn solve(&mut self, state: &JournalState) -> Result<FilmResult, FilmError>;
+}
+
+impl<F: FnMut(&JournalState) -> Result<FilmResult, FilmError>> FilmForce for F {
+    fn solve(&mut self, state: &JournalState) -> Result<FilmResult, FilmError> {
+        self(state)
+    }
+}
+
+/// Runs the coupled cycle (case II, prescribed speed) to a periodic orbit.
+pub fn run_cycle(
+    mech: &SliderCrank,
+    pressure: &CylinderPressure,
+    speed_rpm: f64,
+    film: &mut dyn FilmForce,
+    settings: &CycleSettings,
+    clearance_m: f64,
+) -> Result<CycleResult, CycleError> {
+    if settings.steps_per_cycle < 36 || settings.max_cycles < 2 || !(speed_rpm > 0.0) {
+        return Err(CycleError::Settings(format!(
+            "steps_per_cycle = {} (≥ 36), max_cycles = {} (≥ 2), speed_rpm = {speed_rpm} (> 0)",
+            settings.steps_per_cycle, settings.max_cycles
+        )));
+    }
+    let omega = speed_rpm / 60.0 * 2.0 * PI;
+    let cycle_deg = pressure.cycle_deg();
+    let n = settings.steps_per_cycle;
+    let dt = cycle_deg.to_radians() / omega / n as f64;
+    let dth = cycle_deg / n as f64;
+    let mut solves = 0usize;
+    let mut accel = |deg: f64, q: [f64; 2], v: [f64; 2], solves: &mut usize| -> Result<([f64; 2], FilmResult, f64), CycleError> {
+        let js = JournalState { x_m: q[0], y_m: q[1], vx_m_s: v[0], vy_m_s: v[1], omega_rad_s: omega };
+        *solves += 1;
+        let f = film.solve(&js).map_err(|source| CycleError::Film { crank_deg: deg, source })?;
+        let ms = MechState { theta_rad: deg.to_radians(), theta_dot_rad_s: omega, x_c_m: q[0], y_c_m: q[1], x_c_dot_m_s: v[0], y_c_dot_m_s: v[1] };
+        let p_cyl = pressure.pressure_pa(deg.rem_euclid(cycle_deg), mech);
+        let sol = mech.solve(Case::FloatingCrank, &ms, [f.force_x_n, f.force_y_n], p_cyl).map_err(|source| CycleError::Mechanism { crank_deg: deg, source })?;
+        Ok(([sol.x_c_ddot_m_s2, sol.y_c_ddot_m_s2], f, p_cyl))
+    };
+    // Start at rest, slightly off centre (a centred journal has no line of centres).
+    let mut q = [1e-3 * clearance_m, 0.0];
+    let mut v = [0.0, 0.0];
+    let (mut a, _, _) = accel(0.0, q, v, &mut solves)?;
+    let mut prev: Vec<[f64; 2]> = vec![];
+    let mut change = f64::INFINITY;
+    for cycle in 1..=settings.max_cycles {
+        let mut samples = Vec::with_capacity(n);
+        let mut orbit = Vec::with_capacity(n);
+        for step in 0..n {
+            let deg = (step + 1) as f64 * dth;
+            let mut qk_out = q;
+            let mut vk_out = v;
+            let mut qk = q;
+            let mut vk = v;
+            let done = match settings.scheme {
+                Scheme::Heun => {
+                    // Heun predictor.
+                    let vs = [v[0] + dt * a[0], v[1] + dt * a[1]];
+                    let qs = [q[0] + dt * v[0], q[1] + dt * v[1]];
+                    let (ap, _, _) = accel(deg, qs, vs, &mut solves)?;
+                    vk = [v[0] + 0.5 * dt * (a[0] + ap[0]), v[1] + 0.5 * dt * (a[1] + ap[1])];
+                    qk = [q[0] + 0.5 * dt * (v[0] + vk[0]), q[1] + 0.5 * dt * (v[1] + vk[1])];
+                    let mut done = None;
+                    for it in 1..=settings.max_correctors {
+                        let (ak, fk, pc) = accel(deg, qk, vk, &mut solves)?;
+                        let vn = [v[0] + 0.5 * dt * (a[0] + ak[0]), v[1] + 0.5 * dt * (a[1] + ak[1])];
+                        let qn = [q[0] + dt * v[0] + 0.25 * dt * dt * (a[0] + ak[0]), q[1] + dt * v[1] + 0.25 * dt * dt * (a[1] + ak[1])];
+                        let d = (qn[0] - qk[0]).hypot(qn[1] - qk[1]);
+                        qk = qn;
+                        vk = vn;
+                        if d < settings.corrector_tol * clearance_m {
+                            done = Some((ak, fk, pc));
+                            break;
+                        }
+                        if it == settings.max_correctors || !d.is_finite() {
+                            return Err(CycleError::Corrector { crank_deg: deg, iterations: it, change_m: d });
+                        }
+                    }
+
+                    done
+                }
+                Scheme::Newton => Some(newton_step(&mut accel, deg, dt, &q, &v, &a, settings, clearance_m, &mut solves, &mut qk_out, &mut vk_out)?),
+            };
+            if settings.scheme == Scheme::Newton {
+                qk = qk_out;
+                vk = vk_out;
+            }
+            let (ak, fk, pc) = done.expect("corrector loop returns or converges");
+            q = qk;
+            v = vk;
+            a = ak;
+            orbit.push(q);
+            samples.push(CycleSample { crank_deg: deg, x_m: q[0], y_m: q[1], vx_m_s: v[0], vy_m_s: v[1], film: fk, cylinder_pressure_pa: pc });
+        }
+        if prev.len() == n {
+            change = orbit.iter().zip(&prev).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f64::max) / clearance_m;
+            if change < settings.periodic_tol {
+                return Ok(CycleResult { samples, cycles: cycle, film_solves: solves, clearance_m });
+            }
+        }
+        prev = orbit;
+    }
+    Err(CycleError::NotPeriodic { cycles: settings.max_cycles, change })
+}
+
+type Accel<'a> = dyn FnMut(f64, [f64; 2], [f64; 2], &mut usize) -> Result<([f64; 2], FilmResult, f64), CycleError> + 'a;
+
+/// One implicit Newmark step solved by Newton (see [`Scheme::Newton`]). Writes q_{n+1},
+/// q̇_{n+1} and returns (a_{n+1}, film, cylinder pressure).
+#[allow(clippy::too_many_arguments)]
+fn newton_step(
+    accel: &mut Accel<'_>,
+    deg: f64,
+    dt: f64,
+    q: &[f64; 2],
+    v: &[f64; 2],
+    a: &[f64; 2],
+    settings: &CycleSettings,
+    clearance_m: f64,
+    solves: &mut usize,
+    q_out: &mut [f64; 2],
+    v_out: &mut [f64; 2],
+) -> Result<([f64; 2], FilmResult, f64), CycleError> {
+    let vel = |x: &[f64; 2]| [2.0 / dt * (x[0] - q[0]) - v[0], 2.0 / dt * (x[1] - q[1]) - v[1]];
+    let acc_nm = |x: &[f64; 2]| {
+        [4.0 / (dt * dt) * (x[0] - q[0] - dt * v[0]) - a[0], 4.0 / (dt * dt) * (x[1] - q[1] - dt * v[1]) - a[1]]
+    };
+    // Predictor: constant acceleration, pulled back inside the clearance.
+    let mut x = [q[0] + dt * v[0] + 0.5 * dt * dt * a[0], q[1] + dt * v[1] + 0.5 * dt * dt * a[1]];
+    let r = x[0].hypot(x[1]);
+    if r > 0.98 * clearance_m {
+        let k = 0.98 * clearance_m / r;
+        x = [x[0] * k, x[1] * k];
+    }
+    let (mut af, _, _) = accel(deg, x, vel(&x), solves)?;
+    let (mut film, mut pc): (FilmResult, f64);
+    let resid = |af: &[f64; 2], x: &[f64; 2]| {
+        let an = acc_nm(x);
+        [af[0] - an[0], af[1] - an[1]]
+    };
+    let h = 1e-5 * clearance_m;
+    let mut last = f64::NAN;
+    for it in 1..=settings.max_correctors {
+        // Jacobian of R(x) = a(x, q̇(x)) − a_nm(x) by forward differences (2 film solves).
+        let mut jac = [[0.0; 2]; 2];
+        for d in 0..2 {
+            let mut xp = x;
+            xp[d] += h;
+            let (ap, _, _) = accel(deg, xp, vel(&xp), solves)?;
+            for i in 0..2 {
+                jac[i][d] = (ap[i] - af[i]) / h - if i == d { 4.0 / (dt * dt) } else { 0.0 };
+            }
+        }
+        let det = jac[0][0] * jac[1][1] - jac[0][1] * jac[1][0];
+        let res = resid(&af, &x);
+        let rnorm = res[0].hypot(res[1]);
+        let mut dx = [-(jac[1][1] * res[0] - jac[0][1] * res[1]) / det, -(-jac[1][0] * res[0] + jac[0][0] * res[1]) / det];
+        let step = dx[0].hypot(dx[1]);
+        last = step;
+        if !step.is_finite() {
+            return Err(CycleError::Corrector { crank_deg: deg, iterations: it, change_m: step });
+        }
+        // Damped update: halve while the trial point is in contact or raises the residual.
+        let mut tries = 0;
+        loop {
+            let xt = [x[0] + dx[0], x[1] + dx[1]];
+            match accel(deg, xt, vel(&xt), solves) {
+                Ok((a2, f2, p2)) => {
+                    let r2 = resid(&a2, &xt);
+                    if r2[0].hypot(r2[1]) <= rnorm || tries >= 20 {
+                        x = xt;
+                        af = a2;
+                        film = f2;
+                        pc = p2;
+                        break;
+                    }
+                }
+                Err(CycleError::Film { source: FilmError::Contact { .. }, .. }) if tries < 20 => {}
+                Err(e) => return Err(e),
+            }
+            dx = [0.5 * dx[0], 0.5 * dx[1]];
+            tries += 1;
+        }
+        if step < settings.corrector_tol * clearance_m {
+            *q_out = x;
+            *v_out = vel(&x);
+            return Ok((af, film, pc));
+        }
+    }
+    Err(CycleError::Corrector { crank_deg: deg, iterations: settings.max_correctors, change_m: last })
+}

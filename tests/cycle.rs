@@ -1,0 +1,63 @@
+//! Coupled cycle (case II, prescribed speed) with the thesis's engine and compressor.
+use oilfilm::closed_form::{self, FilmModel};
+use oilfilm::cycle::{run_cycle, CycleError, CycleSettings};
+use oilfilm::loads::CylinderPressure;
+use oilfilm::mechanism::SliderCrank;
+use oilfilm::*;
+
+fn engine_bearing() -> Bearing {
+    // Table 6.3: r = 30 mm (45 mm width, λ = 0.75), c = 30 µm, μ = 0.05 Pa·s.
+    Bearing { radius_m: 0.03, width_m: 0.045, clearance_m: 30e-6, viscosity_pa_s: 0.05, orifices: vec![] }
+}
+
+#[test]
+fn engine_cycle_with_short_bearing_film_reaches_a_periodic_orbit() {
+    let b = engine_bearing();
+    let mech = SliderCrank::thesis_engine();
+    let p = CylinderPressure::thesis_engine(3000.0);
+    let mut film = |s: &JournalState| closed_form::solve(FilmModel::Short, &b, s);
+    // The short-bearing film is lightly damped at λ = 0.75: its orbit settles slowly, so
+    // periodicity is judged at 1 % of the clearance here.
+    let settings = CycleSettings { steps_per_cycle: 1440, periodic_tol: 1e-2, ..Default::default() };
+    let r = run_cycle(&mech, &p, 3000.0, &mut film, &settings, b.clearance_m).unwrap();
+    let (h, hdeg) = r.h_min();
+    println!("short: cycles {} solves {} h_min {:.2} µm at {hdeg}°, F_max {:.0} N, P_f {:.1} W, v_rms {:.2} mm/s",
+        r.cycles, r.film_solves, h * 1e6, r.film_force_max_n(), r.friction_power_avg_w(), r.v_rms_m_s() * 1e3);
+    assert!(h > 0.0 && h < b.clearance_m);
+    // The film carries the peak combustion load (≈ 15.2 kN at firing TDC, case I).
+    assert!(r.film_force_max_n() > 10e3 && r.film_force_max_n() < 25e3, "{}", r.film_force_max_n());
+}
+
+#[test]
+fn engine_cycle_with_finite_film_reaches_a_periodic_orbit() {
+    let b = engine_bearing();
+    let grid = Grid::new(&b, GridSpec { n_theta: 60, n_z: 13 }).unwrap();
+    let opts = FilmOptions::default();
+    let mut sor = make_backend(SolverKind::Sor, SolverParams::default()).unwrap();
+    let mech = SliderCrank::thesis_engine();
+    let p = CylinderPressure::thesis_engine(3000.0);
+    let mut film = |s: &JournalState| {
+        sor.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap()
+    };
+    let settings = CycleSettings { steps_per_cycle: 720, ..Default::default() };
+    let t = std::time::Instant::now();
+    let r = run_cycle(&mech, &p, 3000.0, &mut film, &settings, b.clearance_m).unwrap();
+    let (h, hdeg) = r.h_min();
+    let (pm, pdeg) = r.p_max();
+    println!("finite: cycles {} solves {} in {:?}: h_min {:.2} µm at {hdeg}°, p_max {:.1} MPa at {pdeg}°, F_max {:.0} N, P_f {:.1} W, v_rms {:.2} mm/s",
+        r.cycles, r.film_solves, t.elapsed(), h * 1e6, pm * 1e-6, r.film_force_max_n(), r.friction_power_avg_w(), r.v_rms_m_s() * 1e3);
+    assert!(h > 0.0 && h < b.clearance_m);
+}
+
+#[test]
+fn too_coarse_time_step_fails_with_a_reason_not_a_panic() {
+    let b = engine_bearing();
+    let mech = SliderCrank::thesis_engine();
+    let p = CylinderPressure::thesis_engine(3000.0);
+    let mut film = |s: &JournalState| closed_form::solve(FilmModel::Short, &b, s);
+    let settings = CycleSettings { steps_per_cycle: 36, ..Default::default() };
+    match run_cycle(&mech, &p, 3000.0, &mut film, &settings, b.clearance_m) {
+        Err(CycleError::Corrector { .. }) | Err(CycleError::Film { .. }) => {}
+        other => panic!("expected a corrector or film failure, got {other:?}"),
+    }
+}
