@@ -1,0 +1,185 @@
+// Film integrals of a converged field (src/film.rs::integrate), one workgroup per grid,
+// reading the resident field once.  Paired with `src/gpu/integrals.rs::IntegralKernel`.
+//
+// With p⁺ = max(p, 0) (Gumbel clipping; Swift–Stieber fields are already ≥ 0) and the
+// column integral colⱼ = Σₖ p⁺ wzₖ over interior k:
+//   Fx = −Σⱼ colⱼ cxⱼ, Fy = −Σⱼ colⱼ cyⱼ      (cx = r wθ cos Θ, cy = r wθ sin Θ, Eq. 3.8)
+//   friction (pressure part) = Σⱼ colⱼ cfⱼ    (cf = −½ c ∂H/∂Θ wθ, Eq. 3.11 by parts)
+//   side-leak sum = Σⱼ Tⱼ (as₁ p⁺₁ⱼ + an_{nz−2} p⁺_{nz−2,j})  (× c³/12μ on the host)
+//   inlet sum = Σₖ wzₖ (p⁺ₖ,jn − p⁺ₖ,jm)      (jm = cut: 0)
+//   per orifice: Σ aO p⁺ and Σ ⊙̄ p⁺           (q_inj and P_jb of Eq. 4.18 on the host)
+//   p_max and its node, ties resolved to the first node in the CPU's (j, k) order.
+// The host finishes in f64 (closed-form Couette friction, flows' constant parts).
+
+struct Batch {
+    n_grids: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+struct GridParams {
+    nt: u32,
+    nz: u32,
+    field_off: u32,
+    j_off: u32,
+    k_off: u32,
+    on_off: u32,
+    n_on: u32,
+    flags: u32,
+    max_iter: u32,
+    omega: f32,
+    // Absolute stopping threshold tolerance·‖b‖∞ and 1/‖b‖∞ (for the reported residual).
+    tol_abs: f32,
+    inv_bscale: f32,
+    osum_off: u32,
+    n_orif: u32,
+    // Inlet columns for the inflow integral: jn downstream, jm upstream (0xffffffff: the cut).
+    jn: u32,
+    jm: u32,
+}
+
+struct JCoef {
+    aeo: f32,
+    awo: f32,
+    ath: f32,
+    t: f32,
+    src: f32,
+    cx: f32,
+    cy: f32,
+    cf: f32,
+}
+
+struct KCoef {
+    wz: f32,
+    an: f32,
+    as_: f32,
+    _pad0: f32,
+}
+
+struct OrNode {
+    idx: u32,
+    oid: u32,
+    a_o: f32,
+    b_o: f32,
+    w: f32,
+    _pad0: f32,
+    _pad1: f32,
+    _pad2: f32,
+}
+
+struct GridOut {
+    iterations: u32,
+    status: u32,
+    residual: f32,
+    p_max: f32,
+    i_max: u32,
+    fx: f32,
+    fy: f32,
+    fric_p: f32,
+    q_side_sum: f32,
+    inlet_sum: f32,
+    _pad0: f32,
+    _pad1: f32,
+}
+
+@group(0) @binding(0) var<uniform> batch: Batch;
+@group(0) @binding(1) var<storage, read> grids: array<GridParams>;
+@group(0) @binding(2) var<storage, read> jcoef: array<JCoef>;
+@group(0) @binding(3) var<storage, read> kcoef: array<KCoef>;
+@group(0) @binding(4) var<storage, read> onodes: array<OrNode>;
+@group(0) @binding(5) var<storage, read_write> field: array<f32>;
+@group(0) @binding(6) var<storage, read_write> outs: array<GridOut>;
+@group(0) @binding(7) var<storage, read_write> osums: array<vec2<f32>>;
+
+const WG: u32 = 256u;
+
+var<workgroup> acc: array<vec4<f32>, WG>;
+var<workgroup> pmv: array<f32, WG>;
+var<workgroup> pmk: array<u32, WG>;
+
+@compute @workgroup_size(256)
+fn integrals(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let gi = wid.x + wid.y * nwg.x;
+    if (gi >= batch.n_grids) {
+        return;
+    }
+    let g = grids[gi];
+    let nt = g.nt;
+    let nz = g.nz;
+    let off = g.field_off;
+    let as1 = kcoef[g.k_off + 1u].as_;
+    let an2 = kcoef[g.k_off + nz - 2u].an;
+
+    var a = vec4<f32>(0.0);
+    var best = -1.0;
+    var key = 0xffffffffu;
+    for (var j = lid; j < nt; j += WG) {
+        let c = jcoef[g.j_off + j];
+        var col = 0.0;
+        for (var k = 1u; k + 1u < nz; k++) {
+            let v = max(field[off + k * nt + j], 0.0);
+            col += v * kcoef[g.k_off + k].wz;
+            // Within a thread j and k ascend, so a strict > keeps the first maximum.
+            if (v > best) {
+                best = v;
+                key = j * nz + k;
+            }
+        }
+        let p1 = max(field[off + nt + j], 0.0);
+        let p2 = max(field[off + (nz - 2u) * nt + j], 0.0);
+        a += vec4<f32>(-col * c.cx, -col * c.cy, col * c.cf, c.t * (as1 * p1 + an2 * p2));
+    }
+    acc[lid] = a;
+    pmv[lid] = best;
+    pmk[lid] = key;
+    workgroupBarrier();
+    for (var s = WG / 2u; s > 0u; s >>= 1u) {
+        if (lid < s) {
+            acc[lid] += acc[lid + s];
+            let v2 = pmv[lid + s];
+            let k2 = pmk[lid + s];
+            if (v2 > pmv[lid] || (v2 == pmv[lid] && k2 < pmk[lid])) {
+                pmv[lid] = v2;
+                pmk[lid] = k2;
+            }
+        }
+        workgroupBarrier();
+    }
+    // Per-orifice sums: one thread per orifice over the grid's (short) orifice-node list.
+    for (var o = lid; o < g.n_orif; o += WG) {
+        var s = vec2<f32>(0.0);
+        for (var e = 0u; e < g.n_on; e++) {
+            let on = onodes[g.on_off + e];
+            if (on.oid == o) {
+                let v = max(field[off + on.idx], 0.0);
+                s += vec2<f32>(on.a_o * v, on.w * v);
+            }
+        }
+        osums[g.osum_off + o] = s;
+    }
+    if (lid == 0u) {
+        var inlet = 0.0;
+        for (var k = 0u; k < nz; k++) {
+            var d = max(field[off + k * nt + g.jn], 0.0);
+            if (g.jm != 0xffffffffu) {
+                d -= max(field[off + k * nt + g.jm], 0.0);
+            }
+            inlet += kcoef[g.k_off + k].wz * d;
+        }
+        let r = acc[0];
+        outs[gi].fx = r.x;
+        outs[gi].fy = r.y;
+        outs[gi].fric_p = r.z;
+        outs[gi].q_side_sum = r.w;
+        outs[gi].inlet_sum = inlet;
+        outs[gi].p_max = pmv[0];
+        // key = j·nz + k → flat index k·nt + j.
+        let kj = pmk[0];
+        outs[gi].i_max = (kj % nz) * nt + kj / nz;
+    }
+}

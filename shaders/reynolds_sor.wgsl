@@ -1,0 +1,271 @@
+// Red-black SOR for the modified Reynolds equation (thesis Eq. 4.1 in the flux form of
+// Eq. 4.4, see src/reynolds.rs), one workgroup per grid, the whole field in workgroup
+// memory.  Paired with `src/gpu/sor.rs::SorKernel`.
+//
+// Node (j, k), 1 ≤ k ≤ nz−2, balance multiplied by 12μ/c³:
+//   aP p − aE·eo·p_E − aW·wo·p_W − aN p_N − aS p_S = aO Pᵢ − wz_k srcⱼ
+//   aE = wz_k ae_j, aW = wz_k aw_j, aN = T_j an_k, aS = T_j as_k (T = wθ H³),
+//   aP = aE + aW + aN + aS + aO.
+// eo/wo (0 at the film-start cut) are folded into `aeo`/`awo` on the host; `ath` = ae + aw
+// keeps the full coefficient in aP.  Swift–Stieber (flag bit 1) projects p ← max(p, 0).
+//
+// Why this shape: a 90×21 grid is 7.5 KB of f32, so a workgroup can iterate hundreds of
+// sweeps without touching global memory; one dispatch solves the whole batch.
+
+const WG: u32 = 256u;
+// Workgroup-memory capacity (32 KB total, see src/gpu/mod.rs::SHARED_BYTES).
+const MAX_NODES: u32 = 4096u;
+const MAX_NT: u32 = 256u;
+const MAX_NZ: u32 = 128u;
+// Orifice nodes per grid: their local index (1-based) is packed as a byte per node.
+const MAX_ON: u32 = 255u;
+// Sweeps between convergence tests (the residual is taken on the last sweep of a block).
+const CHECK: u32 = 8u;
+
+const FLAG_WARM: u32 = 1u;
+const FLAG_PROJECT: u32 = 2u;
+const FLAG_ZERO: u32 = 4u;
+
+const STATUS_OK: u32 = 0u;
+const STATUS_NO_CONVERGENCE: u32 = 1u;
+const STATUS_NON_FINITE: u32 = 2u;
+
+struct Batch {
+    n_grids: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+struct GridParams {
+    nt: u32,
+    nz: u32,
+    field_off: u32,
+    j_off: u32,
+    k_off: u32,
+    on_off: u32,
+    n_on: u32,
+    flags: u32,
+    max_iter: u32,
+    omega: f32,
+    // Absolute stopping threshold tolerance·‖b‖∞ and 1/‖b‖∞ (for the reported residual).
+    tol_abs: f32,
+    inv_bscale: f32,
+    osum_off: u32,
+    n_orif: u32,
+    // Inlet columns for the inflow integral: jn downstream, jm upstream (0xffffffff: the cut).
+    jn: u32,
+    jm: u32,
+}
+
+struct JCoef {
+    aeo: f32,
+    awo: f32,
+    ath: f32,
+    t: f32,
+    src: f32,
+    cx: f32,
+    cy: f32,
+    cf: f32,
+}
+
+struct KCoef {
+    wz: f32,
+    an: f32,
+    as_: f32,
+    _pad0: f32,
+}
+
+struct OrNode {
+    idx: u32,
+    oid: u32,
+    a_o: f32,
+    b_o: f32,
+    w: f32,
+    _pad0: f32,
+    _pad1: f32,
+    _pad2: f32,
+}
+
+struct GridOut {
+    iterations: u32,
+    status: u32,
+    residual: f32,
+    p_max: f32,
+    i_max: u32,
+    fx: f32,
+    fy: f32,
+    fric_p: f32,
+    q_side_sum: f32,
+    inlet_sum: f32,
+    _pad0: f32,
+    _pad1: f32,
+}
+
+@group(0) @binding(0) var<uniform> batch: Batch;
+@group(0) @binding(1) var<storage, read> grids: array<GridParams>;
+@group(0) @binding(2) var<storage, read> jcoef: array<JCoef>;
+@group(0) @binding(3) var<storage, read> kcoef: array<KCoef>;
+@group(0) @binding(4) var<storage, read> onodes: array<OrNode>;
+@group(0) @binding(5) var<storage, read_write> field: array<f32>;
+@group(0) @binding(6) var<storage, read_write> outs: array<GridOut>;
+
+var<workgroup> p: array<f32, MAX_NODES>;
+var<workgroup> jc: array<vec4<f32>, MAX_NT>;   // aeo, awo, ath, T
+var<workgroup> js: array<f32, MAX_NT>;         // src
+var<workgroup> kc: array<vec4<f32>, MAX_NZ>;   // wz, an, as, an + as
+var<workgroup> omap: array<u32, 1024>;         // MAX_NODES / 4 bytes
+var<workgroup> oab: array<vec2<f32>, MAX_ON>;  // aO, aO·Pᵢ
+var<workgroup> rmax: atomic<u32>;
+var<workgroup> rsh: u32;
+
+@compute @workgroup_size(256)
+fn sor(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let gi = wid.x + wid.y * nwg.x;
+    if (gi >= batch.n_grids) {
+        return;
+    }
+    let g = grids[gi];
+    let nt = g.nt;
+    let nz = g.nz;
+    let n = nt * nz;
+
+    if ((g.flags & FLAG_ZERO) != 0u) {
+        // b ≡ 0: the solution is p ≡ 0 (also resets the slot's warm start).
+        for (var i = lid; i < n; i += WG) {
+            field[g.field_off + i] = 0.0;
+        }
+        if (lid == 0u) {
+            outs[gi].iterations = 0u;
+            outs[gi].status = STATUS_OK;
+            outs[gi].residual = 0.0;
+        }
+        return;
+    }
+
+    for (var j = lid; j < nt; j += WG) {
+        let c = jcoef[g.j_off + j];
+        jc[j] = vec4<f32>(c.aeo, c.awo, c.ath, c.t);
+        js[j] = c.src;
+    }
+    for (var k = lid; k < nz; k += WG) {
+        let c = kcoef[g.k_off + k];
+        kc[k] = vec4<f32>(c.wz, c.an, c.as_, c.an + c.as_);
+    }
+    let warm = (g.flags & FLAG_WARM) != 0u;
+    for (var i = lid; i < n; i += WG) {
+        let k = i / nt;
+        var v = 0.0;
+        // Edges are Dirichlet p = 0 whatever the stored field holds.
+        if (warm && k > 0u && k + 1u < nz) {
+            v = field[g.field_off + i];
+        }
+        p[i] = v;
+    }
+    for (var w = lid; w < (n + 3u) / 4u; w += WG) {
+        omap[w] = 0u;
+    }
+    for (var e = lid; e < g.n_on; e += WG) {
+        let o = onodes[g.on_off + e];
+        oab[e] = vec2<f32>(o.a_o, o.b_o);
+    }
+    workgroupBarrier();
+    // Byte map node → orifice entry; serial because entries share words (≤ 255, once per solve).
+    if (lid == 0u) {
+        for (var e = 0u; e < g.n_on; e++) {
+            let idx = onodes[g.on_off + e].idx;
+            omap[idx >> 2u] |= (e + 1u) << ((idx & 3u) * 8u);
+        }
+    }
+    workgroupBarrier();
+
+    let half = nt / 2u;
+    let ncol = (nz - 2u) * half;
+    let omega = g.omega;
+    let proj = (g.flags & FLAG_PROJECT) != 0u;
+    var it = 0u;
+    var status = STATUS_NO_CONVERGENCE;
+    var res_bits = 0u;
+    loop {
+        if (lid == 0u) {
+            atomicStore(&rmax, 0u);
+        }
+        let nsweep = min(CHECK, g.max_iter - it);
+        var lmax = 0.0;
+        for (var s = 0u; s < nsweep; s++) {
+            let track = s + 1u == nsweep;
+            for (var color = 0u; color < 2u; color++) {
+                for (var m = lid; m < ncol; m += WG) {
+                    let kk = m / half;
+                    let k = kk + 1u;
+                    let j = 2u * (m - kk * half) + ((color + k) & 1u);
+                    let row = k * nt;
+                    let idx = row + j;
+                    let jp = select(j + 1u, 0u, j + 1u == nt);
+                    let jm = select(j - 1u, nt - 1u, j == 0u);
+                    let cj = jc[j];
+                    let ck = kc[k];
+                    let wz = ck.x;
+                    var a_p = wz * cj.z + cj.w * ck.w;
+                    var rhs = wz * (cj.x * p[row + jp] + cj.y * p[row + jm] - js[j])
+                        + cj.w * (ck.y * p[idx + nt] + ck.z * p[idx - nt]);
+                    let ob = (omap[idx >> 2u] >> ((idx & 3u) * 8u)) & 0xffu;
+                    if (ob != 0u) {
+                        let o = oab[ob - 1u];
+                        a_p += o.x;
+                        rhs += o.y;
+                    }
+                    let old = p[idx];
+                    let gs = rhs / a_p;
+                    var nv = old + omega * (gs - old);
+                    if (proj) {
+                        nv = max(nv, 0.0);
+                    }
+                    if (track) {
+                        // Residual before the update; a node held at 0 by the projection
+                        // only counts when it wants pressure (complementarity).
+                        var r = abs(rhs - a_p * old);
+                        if (proj && old <= 0.0 && gs <= 0.0) {
+                            r = 0.0;
+                        }
+                        lmax = max(lmax, r);
+                    }
+                    p[idx] = nv;
+                }
+                workgroupBarrier();
+            }
+        }
+        // r ≥ 0, so its bit pattern orders like the value; NaN/inf land above 0x7f800000.
+        atomicMax(&rmax, bitcast<u32>(lmax));
+        workgroupBarrier();
+        if (lid == 0u) {
+            rsh = atomicLoad(&rmax);
+        }
+        res_bits = workgroupUniformLoad(&rsh);
+        it += nsweep;
+        if (res_bits >= 0x7f800000u) {
+            status = STATUS_NON_FINITE;
+            break;
+        }
+        if (bitcast<f32>(res_bits) < g.tol_abs) {
+            status = STATUS_OK;
+            break;
+        }
+        if (it >= g.max_iter) {
+            break;
+        }
+    }
+
+    for (var i = lid; i < n; i += WG) {
+        field[g.field_off + i] = p[i];
+    }
+    if (lid == 0u) {
+        outs[gi].iterations = it;
+        outs[gi].status = status;
+        outs[gi].residual = bitcast<f32>(res_bits) * g.inv_bscale;
+    }
+}
