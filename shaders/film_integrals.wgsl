@@ -37,6 +37,11 @@ struct GridParams {
     // Inlet columns for the inflow integral: jn downstream, jm upstream (0xffffffff: the cut).
     jn: u32,
     jm: u32,
+    // Stop when the largest Gauss–Seidel correction |gs − p| < ptol · max|p| (f32-safe test).
+    ptol: f32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 struct JCoef {

@@ -56,6 +56,11 @@ struct GridParams {
     // Inlet columns for the inflow integral: jn downstream, jm upstream (0xffffffff: the cut).
     jn: u32,
     jm: u32,
+    // Stop when the largest Gauss–Seidel correction |gs − p| < ptol · max|p| (f32-safe test).
+    ptol: f32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 struct JCoef {
@@ -117,7 +122,9 @@ var<workgroup> kc: array<vec4<f32>, MAX_NZ>;   // wz, an, as, an + as
 var<workgroup> omap: array<u32, 1024>;         // MAX_NODES / 4 bytes
 var<workgroup> oab: array<vec2<f32>, MAX_ON>;  // aO, aO·Pᵢ
 var<workgroup> rmax: atomic<u32>;
-var<workgroup> rsh: u32;
+var<workgroup> cmax: atomic<u32>;
+var<workgroup> pmax: atomic<u32>;
+var<workgroup> rsh: vec3<u32>;
 
 @compute @workgroup_size(256)
 fn sor(
@@ -193,9 +200,13 @@ fn sor(
     loop {
         if (lid == 0u) {
             atomicStore(&rmax, 0u);
+            atomicStore(&cmax, 0u);
+            atomicStore(&pmax, 0u);
         }
         let nsweep = min(CHECK, g.max_iter - it);
         var lmax = 0.0;
+        var lcorr = 0.0;
+        var lp = 0.0;
         for (var s = 0u; s < nsweep; s++) {
             let track = s + 1u == nsweep;
             for (var color = 0u; color < 2u; color++) {
@@ -233,6 +244,8 @@ fn sor(
                             r = 0.0;
                         }
                         lmax = max(lmax, r);
+                        lcorr = max(lcorr, select(abs(gs - old), 0.0, r == 0.0));
+                        lp = max(lp, abs(old));
                     }
                     p[idx] = nv;
                 }
@@ -241,17 +254,25 @@ fn sor(
         }
         // r ≥ 0, so its bit pattern orders like the value; NaN/inf land above 0x7f800000.
         atomicMax(&rmax, bitcast<u32>(lmax));
+        atomicMax(&cmax, bitcast<u32>(lcorr));
+        atomicMax(&pmax, bitcast<u32>(lp));
         workgroupBarrier();
         if (lid == 0u) {
-            rsh = atomicLoad(&rmax);
+            rsh = vec3<u32>(atomicLoad(&rmax), atomicLoad(&cmax), atomicLoad(&pmax));
         }
-        res_bits = workgroupUniformLoad(&rsh);
+        let bits = workgroupUniformLoad(&rsh);
+        res_bits = bits.x;
         it += nsweep;
         if (res_bits >= 0x7f800000u) {
             status = STATUS_NON_FINITE;
             break;
         }
-        if (bitcast<f32>(res_bits) < g.tol_abs) {
+        // Converged: ‖b − A p‖∞ below tolerance·‖b‖∞ (the CPU test), or every Gauss–Seidel
+        // correction below ptol·max|p|. The second is the f32 test: where aP·p ≫ b (short
+        // bearings, the cut node, orifices) rounding keeps ‖b − A p‖ far above the CPU
+        // tolerance although the field is accurate, while corrections are measured in
+        // pressure and their floor is a few f32 ulps of p.
+        if (bitcast<f32>(res_bits) < g.tol_abs || bitcast<f32>(bits.y) < g.ptol * bitcast<f32>(bits.z)) {
             status = STATUS_OK;
             break;
         }

@@ -56,8 +56,12 @@ use wgpu::util::DeviceExt;
 
 /// Workgroup memory the SOR shader declares (bytes, rounded up).
 pub const SHARED_BYTES: u32 = 32768;
-/// Lowest relative residual the f32 solve is asked to reach (see module docs).
-pub const GPU_TOLERANCE_FLOOR: f64 = 2e-6;
+/// Lowest relative residual ‖r‖∞/‖b‖∞ the f32 solve is asked to reach (see module docs).
+pub const GPU_TOLERANCE_FLOOR: f64 = 1e-7;
+/// Pressure-correction test: ptol = max(PTOL_PER_TOL · tolerance, GPU_PTOL_FLOOR); with the
+/// default tolerance 1e-7 that is 1e-6 of max|p|, a few f32 ulps above the rounding floor.
+pub const PTOL_PER_TOL: f64 = 10.0;
+pub const GPU_PTOL_FLOOR: f64 = 1e-6;
 /// Grids per submission: bounds the packed arrays well below binding-size limits.
 const MAX_CHUNK: usize = 8192;
 
@@ -305,6 +309,7 @@ fn prepare(pb: &FilmProblem<'_>, sp: &SolverParams) -> Result<Prepared, FilmErro
         n_orif: no as u32,
         jn: jn as u32,
         jm,
+        ptol: (PTOL_PER_TOL * sp.tolerance).max(GPU_PTOL_FLOOR) as f32,
         ..Default::default()
     };
     let fin = Finish {

@@ -46,6 +46,11 @@ pub struct GridParams {
     pub n_orif: u32,
     pub jn: u32,
     pub jm: u32,
+    /// Pressure-correction stopping threshold (relative to max|p|), see `gpu` module docs.
+    pub ptol: f32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+    pub _pad2: u32,
 }
 
 /// Per circumferential node j.
@@ -125,7 +130,7 @@ pub fn host_layouts() -> Vec<(&'static str, usize, Vec<usize>)> {
         (
             "GridParams",
             size_of::<GridParams>(),
-            offs!(GridParams; nt, nz, field_off, j_off, k_off, on_off, n_on, flags, max_iter, omega, tol_abs, inv_bscale, osum_off, n_orif, jn, jm),
+            offs!(GridParams; nt, nz, field_off, j_off, k_off, on_off, n_on, flags, max_iter, omega, tol_abs, inv_bscale, osum_off, n_orif, jn, jm, ptol, _pad0, _pad1, _pad2),
         ),
         ("JCoef", size_of::<JCoef>(), offs!(JCoef; aeo, awo, ath, t, src, cx, cy, cf)),
         ("KCoef", size_of::<KCoef>(), offs!(KCoef; wz, an, as_, _pad0)),

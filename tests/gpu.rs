@@ -1,0 +1,338 @@
+//! GPU backend tests.
+//!
+//! * Shader checks (no adapter needed): every `shaders/*.wgsl` parses and validates with
+//!   naga; host `#[repr(C)]` structs match naga's layout of the WGSL structs.
+//! * Oracle tests (need an adapter — Mesa lavapipe is enough): GPU vs the f64 LU / SOR
+//!   backends. Without an adapter they fail, unless `OILFILM_ALLOW_NO_GPU=1`, in which
+//!   case they print a skip line and pass.
+
+use oilfilm::backend::{make_backend, FilmBackend, FilmProblem, SolverKind, SolverParams};
+use oilfilm::gpu::{self, types};
+use oilfilm::statics::{static_point, unit_bearing};
+use oilfilm::{Bearing, Cavitation, FilmError, FilmOptions, FilmResult, Grid, GridSpec, JournalState, Orifice};
+use std::f64::consts::PI;
+
+fn shader_files() -> Vec<(String, String)> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    let mut v: Vec<(String, String)> = std::fs::read_dir(&dir)
+        .expect("shaders/ exists")
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "wgsl"))
+        .map(|p| (p.display().to_string(), std::fs::read_to_string(&p).unwrap()))
+        .collect();
+    v.sort();
+    v
+}
+
+fn parse(name: &str, src: &str) -> naga::Module {
+    naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)))
+}
+
+#[test]
+fn shaders_parse_and_validate() {
+    let files = shader_files();
+    assert!(files.len() >= 2, "expected the SOR and integral shaders, found {}", files.len());
+    for (name, src) in &files {
+        let module = parse(name, src);
+        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default())
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
+    }
+    // The Rust side embeds the same files.
+    assert!(files.iter().any(|(_, s)| s == gpu::sor::SOURCE));
+    assert!(files.iter().any(|(_, s)| s == gpu::integrals::SOURCE));
+}
+
+#[test]
+fn host_structs_match_shader_layout() {
+    let host = types::host_layouts();
+    for (name, src) in shader_files() {
+        let module = parse(&name, &src);
+        let mut layouter = naga::proc::Layouter::default();
+        layouter.update(module.to_ctx()).expect("layout");
+        let mut seen = 0;
+        for (h, ty) in module.types.iter() {
+            let Some(tn) = ty.name.as_deref() else { continue };
+            let Some((_, size, offs)) = host.iter().find(|(n, _, _)| *n == tn) else { continue };
+            let naga::TypeInner::Struct { members, .. } = &ty.inner else { panic!("{tn} is not a struct") };
+            assert_eq!(layouter[h].size as usize, *size, "{name}: size of {tn}");
+            let shader_offs: Vec<usize> = members.iter().map(|m| m.offset as usize).collect();
+            assert_eq!(&shader_offs, offs, "{name}: member offsets of {tn}");
+            seen += 1;
+        }
+        assert!(seen >= 5, "{name}: only {seen} host structs found in the shader");
+    }
+    // Shader capacity constants agree with the host's.
+    for (c, v) in [
+        ("MAX_NODES", gpu::sor::MAX_NODES),
+        ("MAX_NT", gpu::sor::MAX_NT),
+        ("MAX_NZ", gpu::sor::MAX_NZ),
+        ("MAX_ON", gpu::sor::MAX_ORIFICE_NODES),
+        ("CHECK", gpu::sor::CHECK_EVERY),
+    ] {
+        assert!(gpu::sor::SOURCE.contains(&format!("const {c}: u32 = {v}u;")), "shader constant {c} ≠ {v}");
+    }
+}
+
+/// The GPU backend, or `None` (test passes with a skip line) when there is no adapter
+/// and `OILFILM_ALLOW_NO_GPU=1`.
+fn gpu_backend(params: SolverParams, test: &str) -> Option<Box<dyn FilmBackend>> {
+    match make_backend(SolverKind::Gpu, params) {
+        Ok(b) => {
+            eprintln!("{test}: GPU adapter {}", gpu::auto().map(|a| a.to_string()).unwrap_or_default());
+            Some(b)
+        }
+        Err(e) => {
+            if std::env::var("OILFILM_ALLOW_NO_GPU").is_ok_and(|v| v == "1") {
+                eprintln!("SKIP {test}: {e}");
+                None
+            } else {
+                panic!("{test}: {e} (set OILFILM_ALLOW_NO_GPU=1 to skip GPU tests)")
+            }
+        }
+    }
+}
+
+fn rel(a: f64, b: f64, scale: f64) -> f64 {
+    (a - b).abs() / scale.abs().max(1e-300)
+}
+
+#[test]
+fn raimondi_boyd_matches_lu() {
+    let Some(mut g) = gpu_backend(SolverParams::default(), "raimondi_boyd_matches_lu") else { return };
+    let mut lu = make_backend(SolverKind::Lu, SolverParams::default()).unwrap();
+    let opts = FilmOptions { cavitation: Cavitation::Reynolds, ..Default::default() };
+    let mut worst: f64 = 0.0;
+    for ld in [0.25, 0.5, 1.0] {
+        let b = unit_bearing(ld);
+        for eps in [0.1, 0.3, 0.5, 0.7, 0.9] {
+            let pg = static_point(g.as_mut(), &b, GridSpec::default(), &opts, eps, 30.0, &[]).unwrap();
+            let pl = static_point(lu.as_mut(), &b, GridSpec::default(), &opts, eps, 30.0, &[]).unwrap();
+            let (fg, fl) = (&pg.film, &pl.film);
+            let e_f = rel(fg.force_n(), fl.force_n(), fl.force_n());
+            let e_x = rel(fg.force_x_n, fl.force_x_n, fl.force_n());
+            let e_y = rel(fg.force_y_n, fl.force_y_n, fl.force_n());
+            let e_fr = rel(fg.friction_force_n, fl.friction_force_n, fl.friction_force_n);
+            let e_pm = rel(fg.p_max_pa, fl.p_max_pa, fl.p_max_pa);
+            let e_q = rel(fg.q_inlet_m3_s, fl.q_inlet_m3_s, fl.q_inlet_m3_s);
+            let e_qs = rel(fg.q_side_m3_s, fl.q_side_m3_s, fl.q_inlet_m3_s);
+            eprintln!(
+                "L/D {ld} eps {eps}: |F| {e_f:.1e} Fx {e_x:.1e} Fy {e_y:.1e} fric {e_fr:.1e} pmax {e_pm:.1e} Q {e_q:.1e} Qs {e_qs:.1e} \
+                 ({} sweeps, res {:.1e}; S {:.4} vs {:.4}, phi {:.3} vs {:.3})",
+                fg.iterations, fg.residual, pg.sommerfeld, pl.sommerfeld, pg.attitude_deg, pl.attitude_deg
+            );
+            for (what, e) in [("|F|", e_f), ("Fx", e_x), ("Fy", e_y), ("friction", e_fr), ("p_max", e_pm), ("Q", e_q), ("Qs", e_qs)] {
+                assert!(e < 1e-3, "L/D {ld} eps {eps}: {what} differs by {e:.2e}");
+                worst = worst.max(e);
+            }
+            assert!((fg.p_max_theta_deg - fl.p_max_theta_deg).abs() <= 4.01, "p_max location");
+        }
+    }
+    eprintln!("raimondi_boyd: worst relative deviation vs LU {worst:.2e}");
+}
+
+/// Tiny deterministic generator (no test-only dependency needed).
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn range(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * self.next()
+    }
+}
+
+struct Case {
+    bearing: Bearing,
+    grid: Grid,
+    opts: FilmOptions,
+    state: JournalState,
+    p_inj: Vec<f64>,
+}
+
+fn random_cases(n: usize, seed: u64) -> Vec<Case> {
+    let mut rng = Lcg(seed);
+    (0..n)
+        .map(|i| {
+            let r = rng.range(0.02, 0.05);
+            let l = 2.0 * r * rng.range(0.3, 1.0);
+            let c = r * rng.range(0.8e-3, 2e-3);
+            let d = rng.range(0.08, 0.15) * l;
+            let n_or = 1 + i % 3;
+            let mut orifices = vec![];
+            for o in 0..n_or {
+                orifices.push(Orifice {
+                    angle_deg: (rng.range(0.0, 40.0) + 120.0 * o as f64) % 360.0,
+                    z_m: l * rng.range(0.35, 0.65),
+                    diameter_m: d,
+                    length_m: rng.range(0.01, 0.04),
+                    channel: o % 2,
+                });
+            }
+            let bearing = Bearing { radius_m: r, width_m: l, clearance_m: c, viscosity_pa_s: rng.range(0.005, 0.05), orifices };
+            bearing.validate().unwrap();
+            let grid = Grid::new(&bearing, GridSpec::default()).unwrap();
+            let cavitation = if i % 2 == 0 { Cavitation::Gumbel } else { Cavitation::Reynolds };
+            let omega = rng.range(50.0, 300.0);
+            let mut state = JournalState::at_eccentricity(c, rng.range(0.1, 0.8), rng.range(0.0, 2.0 * PI), omega);
+            state.vx_m_s = rng.range(-0.2, 0.2) * c * omega;
+            state.vy_m_s = rng.range(-0.2, 0.2) * c * omega;
+            let p_inj = vec![rng.range(1e5, 3e6), rng.range(1e5, 3e6)];
+            Case { bearing, grid, opts: FilmOptions { cavitation, ..Default::default() }, state, p_inj }
+        })
+        .collect()
+}
+
+fn problems(cases: &[Case]) -> Vec<FilmProblem<'_>> {
+    cases
+        .iter()
+        .enumerate()
+        .map(|(i, c)| FilmProblem { slot: i, bearing: &c.bearing, grid: &c.grid, options: &c.opts, state: c.state, p_inj_pa: &c.p_inj })
+        .collect()
+}
+
+/// Compares a GPU result with the f64 reference; returns the worst scaled deviation.
+fn compare(tag: &str, g: &FilmResult, c: &FilmResult) -> f64 {
+    let f = c.force_n();
+    let q_scale = c.q_inj_m3_s.iter().map(|q| q.abs()).fold(c.q_side_m3_s.abs(), f64::max);
+    let mut errs = vec![
+        ("Fx", rel(g.force_x_n, c.force_x_n, f)),
+        ("Fy", rel(g.force_y_n, c.force_y_n, f)),
+        ("friction", rel(g.friction_force_n, c.friction_force_n, c.friction_force_n)),
+        ("p_max", rel(g.p_max_pa, c.p_max_pa, c.p_max_pa)),
+        ("q_side", rel(g.q_side_m3_s, c.q_side_m3_s, q_scale)),
+        ("q_inlet", rel(g.q_inlet_m3_s, c.q_inlet_m3_s, c.q_inlet_m3_s.abs().max(q_scale))),
+    ];
+    // Injection flow q = G (P − P_jb) is a difference of two nearly equal pressures when an
+    // orifice feeds a film at almost its own pressure (P − P_jb ~ 1e-4 P): f32 cannot
+    // resolve that better than ~1 Pa. So q is checked as an equivalent pressure error
+    // Δq/G against p_max (1e-5: tens of Pa at MPa), and relative to the flow scale only
+    // where the pressure drop is well resolved (> 1 % of p_max).
+    for ((qg, qc), (gc, pjb)) in g.q_inj_m3_s.iter().zip(&c.q_inj_m3_s).zip(c.orifice_conductance_m3_s_pa.iter().zip(&c.p_jb_pa)) {
+        errs.push(("q_inj as pressure", (qg - qc).abs() / gc / c.p_max_pa.max(pjb.abs())));
+        if (qc / gc).abs() > 1e-2 * c.p_max_pa {
+            errs.push(("q_inj", rel(*qg, *qc, q_scale)));
+        }
+    }
+    for (pg, pc) in g.p_jb_pa.iter().zip(&c.p_jb_pa) {
+        errs.push(("p_jb", rel(*pg, *pc, c.p_max_pa)));
+    }
+    for (gg, gc) in g.orifice_conductance_m3_s_pa.iter().zip(&c.orifice_conductance_m3_s_pa) {
+        errs.push(("G", rel(*gg, *gc, *gc)));
+    }
+    assert_eq!(g.q_inj_m3_s.len(), c.q_inj_m3_s.len());
+    let mut worst: f64 = 0.0;
+    for (what, e) in errs {
+        let lim = if what == "q_inj as pressure" { 1e-5 } else { 1e-3 };
+        assert!(e < lim, "{tag}: {what} differs by {e:.2e} (gpu {g:?}\n ref {c:?})");
+        worst = worst.max(e);
+    }
+    worst
+}
+
+#[test]
+fn random_batch_with_injection_matches_cpu() {
+    let Some(mut g) = gpu_backend(SolverParams::default(), "random_batch_with_injection_matches_cpu") else { return };
+    let mut lu = make_backend(SolverKind::Lu, SolverParams::default()).unwrap();
+    let cases = random_cases(32, 7);
+    let pbs = problems(&cases);
+    let t = std::time::Instant::now();
+    let rg = g.solve_batch(&pbs);
+    let dt = t.elapsed();
+    let rc = lu.solve_batch(&pbs);
+    let mut worst: f64 = 0.0;
+    for (i, (a, b)) in rg.iter().zip(&rc).enumerate() {
+        let (a, b) = (a.as_ref().unwrap(), b.as_ref().unwrap());
+        worst = worst.max(compare(&format!("case {i} ({:?})", cases[i].opts.cavitation), a, b));
+    }
+    eprintln!("random batch of 32: GPU {dt:?}, worst scaled deviation vs LU {worst:.2e}");
+}
+
+#[test]
+fn warm_start_and_fields() {
+    let Some(mut g) = gpu_backend(SolverParams::default(), "warm_start_and_fields") else { return };
+    let mut sor = make_backend(SolverKind::Sor, SolverParams::default()).unwrap();
+    let mut cases = random_cases(8, 99);
+    let cold: Vec<FilmResult> = g.solve_batch(&problems(&cases)).into_iter().map(Result::unwrap).collect();
+    // A small state change: warm starts must converge in fewer sweeps to the same answer.
+    for c in cases.iter_mut() {
+        c.state.x_m += 0.01 * c.bearing.clearance_m;
+        c.state.y_m -= 0.005 * c.bearing.clearance_m;
+    }
+    let pbs = problems(&cases);
+    let warm: Vec<FilmResult> = g.solve_batch(&pbs).into_iter().map(Result::unwrap).collect();
+    let reference: Vec<FilmResult> = sor.solve_batch(&pbs).into_iter().map(Result::unwrap).collect();
+    let (mut it_cold, mut it_warm) = (0, 0);
+    for i in 0..cases.len() {
+        compare(&format!("warm {i}"), &warm[i], &reference[i]);
+        it_cold += cold[i].iterations;
+        it_warm += warm[i].iterations;
+    }
+    eprintln!("sweeps: cold {it_cold}, warm {it_warm}");
+    assert!(it_warm * 10 < it_cold * 8, "warm starts should save sweeps: cold {it_cold}, warm {it_warm}");
+    // Whole fields only on request; they match the CPU field.
+    for slot in [0, 5] {
+        let fg = g.pressure_field(slot).expect("field of a converged slot");
+        let fc = sor.pressure_field(slot).unwrap();
+        assert_eq!(fg.len(), fc.len());
+        let pmax = fc.iter().cloned().fold(0.0, f64::max);
+        let d = fg.iter().zip(&fc).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(d < 1e-3 * pmax, "slot {slot}: field differs by {d:.3e} (p_max {pmax:.3e})");
+    }
+    // Release forgets the warm start: the next solve of that slot is cold again.
+    g.release(2);
+    assert!(g.pressure_field(2).is_none());
+    let again = g.solve_batch(&pbs[2..3]).pop().unwrap().unwrap();
+    assert!(again.iterations > warm[2].iterations, "released slot must start cold");
+    compare("after release", &again, &reference[2]);
+}
+
+#[test]
+fn failures_stay_per_element() {
+    let Some(mut g) = gpu_backend(SolverParams::default(), "failures_stay_per_element") else { return };
+    let mut cases = random_cases(4, 3);
+    cases[1].state.x_m = 1.01 * cases[1].bearing.clearance_m; // contact
+    cases[2].state.vx_m_s = f64::NAN;
+    let r = g.solve_batch(&problems(&cases));
+    assert!(matches!(r[1], Err(FilmError::Contact { .. })), "{:?}", r[1]);
+    assert!(matches!(r[2], Err(FilmError::NonFinite(_))), "{:?}", r[2]);
+    assert!(r[0].is_ok() && r[3].is_ok());
+
+    // Too few sweeps allowed: NoConvergence for that solve, with the sweeps and residual.
+    let Some(mut short) = gpu_backend(SolverParams { max_iterations: 12, ..Default::default() }, "failures_stay_per_element") else {
+        return;
+    };
+    let r = short.solve_batch(&problems(&cases[..1])).pop().unwrap();
+    match r {
+        Err(FilmError::NoConvergence { iterations, residual, tolerance }) => {
+            assert_eq!(iterations, 12);
+            assert!(residual > tolerance);
+        }
+        other => panic!("expected NoConvergence, got {other:?}"),
+    }
+    assert!(short.pressure_field(0).is_none(), "a failed solve leaves no warm start");
+
+    // A grid over the workgroup-memory capacity is refused clearly, not crashed on.
+    let b = unit_bearing(0.5);
+    let grid = Grid::new(&b, GridSpec { n_theta: 360, n_z: 81 }).unwrap();
+    let opts = FilmOptions::default();
+    let state = JournalState::at_eccentricity(b.clearance_m, 0.5, 0.0, 100.0);
+    let r = g.solve_batch(&[FilmProblem { slot: 9, bearing: &b, grid: &grid, options: &opts, state, p_inj_pa: &[] }]);
+    match &r[0] {
+        Err(FilmError::Backend(m)) => assert!(m.contains("360×81"), "{m}"),
+        other => panic!("expected a Backend error, got {other:?}"),
+    }
+}
+
+#[test]
+fn repeated_slot_and_large_batch_dispatch() {
+    let Some(mut g) = gpu_backend(SolverParams::default(), "repeated_slot_and_large_batch_dispatch") else { return };
+    let cases = random_cases(3, 11);
+    let mut pbs = problems(&cases);
+    pbs.push(FilmProblem { slot: 0, ..pbs[0] });
+    let r = g.solve_batch(&pbs);
+    let (a, b) = (r[0].as_ref().unwrap(), r[3].as_ref().unwrap());
+    compare("repeated slot", b, a);
+}
