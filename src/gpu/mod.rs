@@ -27,15 +27,28 @@
 //! the `sor` or `lu` backend for them. The adapter must offer 32 KB of workgroup memory
 //! (every desktop GPU and lavapipe do).
 //!
-//! # Tolerance in f32
-//! The stopping test is ‖b − A p‖∞/‖b‖∞ < max(tolerance, [`GPU_TOLERANCE_FLOOR`]),
-//! evaluated every [`sor::CHECK_EVERY`] sweeps. f32 cancellation in b − A p leaves a
-//! residual floor near 1e-6 on these grids; below that the solve could never stop. The
-//! error reported by `NoConvergence` carries the effective tolerance.
+//! # Stopping test in f32
+//! Every [`sor::CHECK_EVERY`] sweeps the kernel stops when either
+//! * ‖b − A p‖∞ < max(tolerance, [`GPU_TOLERANCE_FLOOR`]) · ‖b‖∞ — the CPU test, or
+//! * max |gs − p| < ptol · max |p| with ptol = max(10·tolerance, [`GPU_PTOL_FLOOR`]) = 1e-6
+//!   by default — the largest Gauss–Seidel correction, measured in pressure.
+//!
+//! The first alone does not work in f32: where aP·p ≫ b (short bearings, where the axial
+//! coefficients dominate; the node beside the film-start cut, whose spacing can be 1e-4 of
+//! a cell; orifice nodes) rounding of p alone leaves ‖b − A p‖∞/‖b‖∞ at 1e-4, so a
+//! b-relative tolerance of 1e-5…1e-7 is never reached although the field is already
+//! accurate to f32. The correction test has a floor of a few ulps of p whatever the
+//! coefficient scale. The reported `residual` is still ‖b − A p‖∞/‖b‖∞ (≈1e-4 typically).
+//! Measured (tests/gpu.rs, lavapipe): Raimondi & Boyd L/D 0.25/0.5/1, ε 0.1–0.9,
+//! Swift–Stieber: |F|, Fx, Fy, friction, p_max, Q, Q_s within 1.3e-5 of the f64 LU solve;
+//! 32 random injected bearings (both cavitation models): within 7e-5.
+//! Injection flow q = G (P − P_jb) is computed from f32 sums; when an orifice feeds a film
+//! at nearly its own pressure its relative error grows (the pressure difference is a few
+//! f32 ulps of P); as an equivalent pressure error it stays below 1e-5 of p_max.
 //!
 //! # Differences from the CPU `sor` backend
-//! Iteration counts are multiples of 8 (the test interval) and forces agree to f32
-//! accuracy (≈1e-5 relative, see `tests/gpu.rs`). A slot repeated within one batch is
+//! Iteration counts are multiples of 8 (the test interval, or the sweep cap), and the
+//! stopping test differs as above. A slot repeated within one batch is
 //! solved in a following submission, warm-started from the earlier element.
 
 pub mod integrals;
