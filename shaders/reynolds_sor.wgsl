@@ -246,6 +246,11 @@ fn sor(
                         lmax = max(lmax, r);
                         lcorr = max(lcorr, select(abs(gs - old), 0.0, r == 0.0));
                         lp = max(lp, abs(old));
+                        // Exponent test on the bits: immune to fast-math NaN folding, and
+                        // max() may drop a NaN, so flag it explicitly.
+                        if ((bitcast<u32>(nv) & 0x7f800000u) == 0x7f800000u || (bitcast<u32>(r) & 0x7f800000u) == 0x7f800000u) {
+                            lmax = bitcast<f32>(0x7f800000u);
+                        }
                     }
                     p[idx] = nv;
                 }
