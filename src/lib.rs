@@ -29,3 +29,4 @@ pub mod injector;
 pub mod loads;
 pub mod mechanism;
 pub mod cycle;
+pub mod rotor;
