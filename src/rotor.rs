@@ -762,11 +762,16 @@ impl Rotor {
         let chol = Cholesky::new(m).ok_or(RotorError::NotPositiveDefinite("reduced M"))?;
         let mik = chol.solve(&k);
         let mid = chol.solve(&d);
+        // State z = (q, q̇/s). The scale s ≈ the highest natural frequency balances the
+        // blocks (‖M⁻¹K‖/s ≈ s): unbalanced, the unsymmetric QR of nalgebra's Schur (no
+        // balancing) loses the high modes to spurious ±Re(λ) of 1e-1·|λ|. The eigenvalues
+        // are unchanged by the similarity transform; the q part of the vectors too.
+        let s = (0..nf).map(|i| mik[(i, i)].abs()).fold(0.0, f64::max).sqrt().max(1.0);
         let mut a = DMatrix::<f64>::zeros(2 * nf, 2 * nf);
         for i in 0..nf {
-            a[(i, nf + i)] = 1.0;
+            a[(i, nf + i)] = s;
             for j in 0..nf {
-                a[(nf + i, j)] = -mik[(i, j)];
+                a[(nf + i, j)] = -mik[(i, j)] / s;
                 a[(nf + i, nf + j)] = -mid[(i, j)];
             }
         }
