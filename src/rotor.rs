@@ -954,6 +954,16 @@ mod tests {
         ));
     }
 
+    /// Unbalance force direction: along the eccentricity, magnitude m e Ω² (1e-12 N), and
+    /// the Ω̇ term leads it by 90°.
+    #[test]
+    fn rotor_unbalance_force() {
+        let (fx, fy) = unbalance_force(2.5e-4, 312.0, 0.0, 0.0);
+        assert!((fx - 2.5e-4 * 312.0f64.powi(2)).abs() < 1e-12 && fy == 0.0);
+        let (fx, fy) = unbalance_force(1.0, 0.0, 3.0, 0.0);
+        assert_eq!((fx, fy), (0.0, 3.0));
+    }
+
     /// Serde round trip and deny_unknown_fields.
     #[test]
     fn rotor_spec_serde() {
@@ -982,6 +992,8 @@ mod tests {
         let q = r.zero_load();
         let acc = r.accelerations(&q, &q, 300.0, &f).unwrap();
         assert!((&acc - &a_x * 2.5).norm() < 1e-9 * 2.5 * (r.n_nodes() as f64).sqrt());
-        assert!(m_tot > 0.0);
+        // total applied force = m_tot × 2.5 (consistent load of a uniform acceleration)
+        let fx: f64 = (0..r.n_nodes()).map(|i| f[dof_index(i, Dof::X)]).sum();
+        assert!((fx - 2.5 * m_tot).abs() < 1e-12 * fx);
     }
 }

@@ -230,8 +230,9 @@ proptest! {
     /// (5) For random section data (EB or Timoshenko, hollow or solid, with a random
     /// disk): M and K symmetric and G skew to 1e-13 (round-off of the assembly), M positive
     /// definite (Cholesky succeeds and λ_min(M) > 0), Jacobi-scaled K positive
-    /// semidefinite with exactly the 4 rigid-body modes (|λ₁…λ₄| < 1e-9·λ_max,
-    /// λ₅ > 1e-6·λ_max).
+    /// semidefinite with exactly the 4 rigid-body modes (|λ₁…λ₄| < 1e-12·λ_max — they are
+    /// round-off, ~1e-16 — and λ₅ > 1e-12·λ_max; a slender section between stubby ones
+    /// legitimately drives λ₅ down to ~1e-6·λ_max).
     #[test]
     fn matrices_symmetric_skew_positive(
         secs in prop::collection::vec(
@@ -262,8 +263,8 @@ proptest! {
         let mut ek: Vec<f64> = ek.iter().copied().collect();
         ek.sort_by(|a, b| a.total_cmp(b));
         let kmax = ek[ek.len() - 1];
-        prop_assert!(ek[0] >= -1e-9 * kmax);
-        prop_assert!(ek[3] < 1e-9 * kmax && ek[4] > 1e-6 * kmax, "rigid modes {:?}", &ek[..5]);
+        prop_assert!(ek[0] >= -1e-12 * kmax);
+        prop_assert!(ek[3] < 1e-12 * kmax && ek[4] > 1e-12 * kmax, "rigid modes {:?}", &ek[..5]);
     }
 }
 
