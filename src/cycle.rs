@@ -42,7 +42,9 @@ pub struct CycleSettings {
     /// which the orbit counts as periodic. 1e-3: 0.03 µm on a 30 µm clearance.
     #[serde(default = "d_periodic")]
     pub periodic_tol: f64,
-    /// Corrector convergence, as a fraction of the clearance. 1e-6.
+    /// Corrector convergence, as a fraction of the clearance. 1e-4 (3 nm on 30 µm): two
+    /// orders below the reported h_min resolution, and above the noise floor of an
+    /// iterative film solve (a tighter value stalls Newton on SOR's 1e-6 residual).
     #[serde(default = "d_corr_tol")]
     pub corrector_tol: f64,
     /// Corrector iterations per step before the step fails. 50.
@@ -60,7 +62,7 @@ fn d_periodic() -> f64 {
     1e-3
 }
 fn d_corr_tol() -> f64 {
-    1e-6
+    1e-4
 }
 fn d_corr_max() -> usize {
     50

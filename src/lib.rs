@@ -30,3 +30,6 @@ pub mod loads;
 pub mod mechanism;
 pub mod cycle;
 pub mod rotor;
+pub mod results;
+pub mod runner;
+pub mod study;

@@ -16,6 +16,23 @@ struct Cli {
 enum Command {
     /// Steadily loaded full bearing at a given eccentricity ratio: Raimondi & Boyd's quantities.
     Static(StaticArgs),
+    /// Run every case of a study: coupled machine cycles to a periodic orbit; writes
+    /// <out>/summary.parquet and <out>/timeseries.parquet.
+    Run(RunArgs),
+    /// Check a study file without running it.
+    Validate {
+        /// Study file (TOML).
+        study: std::path::PathBuf,
+    },
+}
+
+#[derive(Parser)]
+struct RunArgs {
+    /// Study file (TOML).
+    study: std::path::PathBuf,
+    /// Output directory (default: out/<study name>).
+    #[arg(long)]
+    out: Option<std::path::PathBuf>,
 }
 
 #[derive(Parser)]
@@ -60,7 +77,7 @@ struct StaticArgs {
     #[arg(long)]
     periodic: bool,
     /// SOR relative-residual tolerance.
-    #[arg(long, default_value_t = 1e-6)]
+    #[arg(long, default_value_t = 1e-8)]
     tolerance: f64,
 }
 
@@ -142,10 +159,40 @@ fn run_static(a: StaticArgs) -> Result<()> {
     Ok(())
 }
 
+fn run_study(a: RunArgs) -> Result<()> {
+    let study = oilfilm::study::Study::from_file(&a.study)?;
+    let out = a.out.unwrap_or_else(|| std::path::PathBuf::from("out").join(&study.study.name));
+    let cases = oilfilm::runner::cases(&study);
+    eprintln!("oilfilm run: {} — {} case(s), film {:?}/{:?}, solver {:?}, {} steps per cycle", study.study.name, cases.len(), study.film.model, study.film.cavitation, study.film.solver, study.integration.steps_per_cycle);
+    let t0 = std::time::Instant::now();
+    let outcomes = oilfilm::runner::run_all(&study);
+    oilfilm::runner::write_results(&study, &outcomes, &out)?;
+    println!("{:<28} {:>8} {:>10} {:>9} {:>10} {:>9} {:>11} {:>9} {:>7}", "case", "status", "h_min µm", "at °", "p_max MPa", "at °", "P_f W", "vrms mm/s", "cycles");
+    for o in &outcomes {
+        match &o.result {
+            Ok(c) => {
+                let off = study.theta_c_offset_deg();
+                let cyc = study.cylinder_pressure(o.case.speed_rpm).cycle_deg();
+                let (h, hd) = c.h_min();
+                let (p, pd) = c.p_max();
+                println!("{:<28} {:>8} {:>10.3} {:>9.1} {:>10.3} {:>9.1} {:>11.3} {:>9.3} {:>7}", o.case.label, "ok", h * 1e6, (hd + off).rem_euclid(cyc), p * 1e-6, (pd + off).rem_euclid(cyc), c.friction_power_avg_w(), c.v_rms_m_s() * 1e3, c.cycles);
+            }
+            Err(e) => println!("{:<28} {:>8} {e}", o.case.label, "failed"),
+        }
+    }
+    let failed = outcomes.iter().filter(|o| o.result.is_err()).count();
+    eprintln!("wrote {}/summary.parquet and timeseries.parquet ({} ok, {} failed) in {:.1} s", out.display(), outcomes.len() - failed, failed, t0.elapsed().as_secs_f64());
+    Ok(())
+}
+
 fn main() {
     let cli = Cli::parse();
     let r = match cli.command {
         Command::Static(a) => run_static(a),
+        Command::Run(a) => run_study(a),
+        Command::Validate { study } => oilfilm::study::Study::from_file(&study).map(|s| {
+            println!("{}: ok — {} case(s)", study.display(), oilfilm::runner::cases(&s).len());
+        }).map_err(Into::into),
     };
     if let Err(e) = r {
         // One clear line (with its causes), never a backtrace or panic.

@@ -32,9 +32,10 @@ pub struct FilmProblem<'a> {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SolverParams {
-    /// Relative residual ‖b − A p‖∞ / ‖b‖∞ at which SOR stops. 1e-6: forces then agree
-    /// with the converged solution to ~1e-8 (measured, README), far below the
-    /// discretisation error (~1e-3 on the default grid).
+    /// Relative residual ‖b − A p‖∞ / ‖b‖∞ at which SOR stops. 1e-8: static forces agree
+    /// with the converged solution to ~1e-9 already at 1e-6, but the coupled cycle's Newton
+    /// corrector differentiates film forces over 1e-5 of the clearance, and the noise of a
+    /// 1e-6 solve stalls it (seen on the engine at 2400 rpm); 1e-8 costs ≈ 15 more sweeps.
     #[serde(default = "default_tol")]
     pub tolerance: f64,
     /// Sweep cap before `NoConvergence`. 20 000 covers cold starts of 360×81 grids.
@@ -46,7 +47,7 @@ pub struct SolverParams {
 }
 
 fn default_tol() -> f64 {
-    1e-6
+    1e-8
 }
 fn default_max_iter() -> usize {
     20_000

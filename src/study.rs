@@ -1,0 +1,321 @@
+//! Study files (TOML): what machine, bearing, film model and integrator to run, and which
+//! cases. Every section rejects unknown fields; every range error names the file, the
+//! line, the field, the value and the allowed range.
+//!
+//! ```toml
+//! [study]
+//! name = "ice_chl"
+//! [machine]
+//! preset = "engine"            # or "compressor": the thesis machines (Tables 6.1, 6.3)
+//! speed_rpm = [2400, 3000, 3600]
+//! [bearing]
+//! radius_m = 0.030
+//! width_m = 0.045
+//! clearance_m = 30e-6
+//! viscosity_pa_s = 0.05
+//! [film]
+//! model = "finite"             # finite | short | long
+//! cavitation = "gumbel"
+//! grid = "90x21"
+//! solver = "sor"               # lu | sor | gpu
+//! [integration]
+//! scheme = "newton"            # newton | heun
+//! steps_per_cycle = 720
+//! ```
+
+use crate::backend::{SolverKind, SolverParams};
+use crate::bearing::Bearing;
+use crate::cavitation::Cavitation;
+use crate::closed_form::FilmModel;
+use crate::cycle::CycleSettings;
+use crate::grid::GridSpec;
+use crate::loads::CylinderPressure;
+use crate::mechanism::SliderCrank;
+use crate::reynolds::CircumferentialBoundary;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum StudyError {
+    #[error("{file}: {message}")]
+    Parse { file: String, message: String },
+    #[error("{file}:{line}: {field} = {value} is out of range: {allowed}")]
+    Range { file: String, line: usize, field: String, value: String, allowed: String },
+    #[error("{file}: {0}", file = .1)]
+    Io(std::io::Error, String),
+}
+
+/// A scalar or a list (each element is one case).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum OneOrMany<T> {
+    One(T),
+    Many(Vec<T>),
+}
+
+impl<T: Clone> OneOrMany<T> {
+    pub fn values(&self) -> Vec<T> {
+        match self {
+            OneOrMany::One(v) => vec![v.clone()],
+            OneOrMany::Many(v) => v.clone(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MachinePreset {
+    /// Single-cylinder four-stroke engine, thesis Table 6.3 (720° cycle).
+    Engine,
+    /// Hermetic reciprocating compressor, thesis Table 6.1 (360° cycle).
+    Compressor,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudyInfo {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MachineSection {
+    pub preset: MachinePreset,
+    /// Crank speed(s), rpm. A list makes one case per value.
+    pub speed_rpm: OneOrMany<f64>,
+    /// Full slider-crank parameters replacing the preset's.
+    #[serde(default)]
+    pub mechanism: Option<SliderCrank>,
+    /// Cylinder-pressure model replacing the preset's.
+    #[serde(default)]
+    pub cylinder_pressure: Option<CylinderPressure>,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FilmSection {
+    #[serde(default)]
+    pub model: FilmModel,
+    #[serde(default)]
+    pub cavitation: Cavitation,
+    #[serde(default)]
+    pub boundary: CircumferentialBoundary,
+    /// `<n_theta>x<n_z>`; default 90x21 (the thesis's converged grid).
+    #[serde(default = "default_grid")]
+    pub grid: String,
+    #[serde(default)]
+    pub solver: SolverKind,
+    #[serde(default)]
+    pub solver_params: SolverParams,
+}
+
+fn default_grid() -> String {
+    "90x21".into()
+}
+
+impl Default for FilmSection {
+    fn default() -> Self {
+        FilmSection {
+            model: FilmModel::default(),
+            cavitation: Cavitation::default(),
+            boundary: CircumferentialBoundary::default(),
+            grid: default_grid(),
+            solver: SolverKind::default(),
+            solver_params: SolverParams::default(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSection {
+    /// Write timeseries.parquet (one row per step of the final cycle and case). Default true.
+    #[serde(default = "yes")]
+    pub timeseries: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl Default for OutputSection {
+    fn default() -> Self {
+        OutputSection { timeseries: true }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Study {
+    pub study: StudyInfo,
+    pub machine: MachineSection,
+    pub bearing: Bearing,
+    #[serde(default)]
+    pub film: FilmSection,
+    #[serde(default)]
+    pub integration: CycleSettings,
+    #[serde(default)]
+    pub output: OutputSection,
+    /// Where the study came from and its text (for result metadata).
+    #[serde(skip)]
+    pub source: Option<(PathBuf, String)>,
+}
+
+/// Line (1-based) of the first `key =` assignment in the text, for error messages.
+fn line_of(text: &str, field: &str) -> usize {
+    let key = field.rsplit('.').next().unwrap_or(field);
+    let key = key.split('[').next().unwrap_or(key);
+    text.lines()
+        .position(|l| {
+            let t = l.trim_start();
+            t.starts_with(key) && t[key.len()..].trim_start().starts_with('=')
+        })
+        .map(|i| i + 1)
+        .unwrap_or(0)
+}
+
+impl Study {
+    pub fn from_file(path: &Path) -> Result<Study, StudyError> {
+        let text = std::fs::read_to_string(path).map_err(|e| StudyError::Io(e, path.display().to_string()))?;
+        Study::from_str_named(&text, &path.display().to_string()).map(|mut s| {
+            s.source = Some((path.to_path_buf(), text));
+            s
+        })
+    }
+
+    pub fn from_str_named(text: &str, file: &str) -> Result<Study, StudyError> {
+        let study: Study = toml::from_str(text).map_err(|e| StudyError::Parse { file: file.to_string(), message: e.to_string() })?;
+        study.validate(text, file)?;
+        Ok(Study { source: Some((PathBuf::from(file), text.to_string())), ..study })
+    }
+
+    fn validate(&self, text: &str, file: &str) -> Result<(), StudyError> {
+        let range = |field: &str, value: String, allowed: &str| StudyError::Range {
+            file: file.to_string(),
+            line: line_of(text, field),
+            field: field.to_string(),
+            value,
+            allowed: allowed.to_string(),
+        };
+        for v in self.machine.speed_rpm.values() {
+            if !(v > 0.0 && v <= 50_000.0) {
+                return Err(range("machine.speed_rpm", v.to_string(), "0 < speed_rpm ≤ 50000"));
+            }
+        }
+        if self.machine.speed_rpm.values().is_empty() {
+            return Err(range("machine.speed_rpm", "[]".into(), "at least one speed"));
+        }
+        self.bearing.validate().map_err(|e| match e {
+            crate::bearing::GeometryError::OutOfRange { field, value, allowed } => {
+                range(&format!("bearing.{field}"), value.to_string(), &allowed)
+            }
+            other => StudyError::Parse { file: file.to_string(), message: other.to_string() },
+        })?;
+        self.grid_spec().map_err(|e| range("film.grid", self.film.grid.clone(), &e.to_string()))?;
+        let i = &self.integration;
+        if !(36..=1_000_000).contains(&i.steps_per_cycle) {
+            return Err(range("integration.steps_per_cycle", i.steps_per_cycle.to_string(), "36 ≤ steps_per_cycle ≤ 1000000"));
+        }
+        if !(2..=10_000).contains(&i.max_cycles) {
+            return Err(range("integration.max_cycles", i.max_cycles.to_string(), "2 ≤ max_cycles ≤ 10000"));
+        }
+        if !(i.periodic_tol > 0.0 && i.periodic_tol < 1.0) {
+            return Err(range("integration.periodic_tol", i.periodic_tol.to_string(), "0 < periodic_tol < 1"));
+        }
+        if !(i.corrector_tol > 0.0 && i.corrector_tol < 1.0) {
+            return Err(range("integration.corrector_tol", i.corrector_tol.to_string(), "0 < corrector_tol < 1"));
+        }
+        let p = &self.film.solver_params;
+        if !(p.tolerance > 0.0 && p.tolerance < 1.0) {
+            return Err(range("film.solver_params.tolerance", p.tolerance.to_string(), "0 < tolerance < 1"));
+        }
+        if let Some(m) = &self.machine.mechanism {
+            m.validate().map_err(|e| StudyError::Parse { file: file.to_string(), message: format!("machine.mechanism: {e}") })?;
+        }
+        if let Some(c) = &self.machine.cylinder_pressure {
+            c.validate().map_err(|e| StudyError::Parse { file: file.to_string(), message: format!("machine.cylinder_pressure: {e}") })?;
+        }
+        Ok(())
+    }
+
+    pub fn grid_spec(&self) -> Result<GridSpec, crate::grid::GridError> {
+        self.film.grid.parse()
+    }
+
+    /// The slider-crank of this study (the preset's unless overridden).
+    pub fn mechanism(&self) -> SliderCrank {
+        self.machine.mechanism.clone().unwrap_or_else(|| match self.machine.preset {
+            MachinePreset::Engine => SliderCrank::thesis_engine(),
+            MachinePreset::Compressor => SliderCrank::thesis_compressor(),
+        })
+    }
+
+    /// The cylinder pressure model at a speed.
+    pub fn cylinder_pressure(&self, speed_rpm: f64) -> CylinderPressure {
+        self.machine.cylinder_pressure.clone().unwrap_or_else(|| match self.machine.preset {
+            MachinePreset::Engine => CylinderPressure::thesis_engine(speed_rpm),
+            MachinePreset::Compressor => CylinderPressure::thesis_compressor(),
+        })
+    }
+
+    /// Offset from the mechanism angle θ (TDC at 0) to the thesis's crank angle θc.
+    pub fn theta_c_offset_deg(&self) -> f64 {
+        match self.machine.preset {
+            MachinePreset::Engine => 0.0,
+            MachinePreset::Compressor => crate::loads::THESIS_COMPRESSOR_THETA_C_AT_TDC_DEG,
+        }
+    }
+
+    /// A stable hash of the study text (FNV-1a, hex), for result metadata and resumes.
+    pub fn hash(&self) -> String {
+        let text = self.source.as_ref().map(|s| s.1.as_str()).unwrap_or("");
+        let mut h: u64 = 0xcbf29ce484222325;
+        for b in text.bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x100000001b3);
+        }
+        format!("{h:016x}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const OK: &str = r#"
+[study]
+name = "t"
+[machine]
+preset = "engine"
+speed_rpm = [2400, 3000]
+[bearing]
+radius_m = 0.03
+width_m = 0.045
+clearance_m = 30e-6
+viscosity_pa_s = 0.05
+"#;
+
+    #[test]
+    fn parses_with_defaults() {
+        let s = Study::from_str_named(OK, "t.toml").unwrap();
+        assert_eq!(s.machine.speed_rpm.values(), vec![2400.0, 3000.0]);
+        assert_eq!(s.grid_spec().unwrap(), GridSpec::default());
+    }
+
+    #[test]
+    fn range_error_names_file_line_field_value_range() {
+        let bad = OK.replace("clearance_m = 30e-6", "clearance_m = -3e-5");
+        let e = Study::from_str_named(&bad, "t.toml").unwrap_err().to_string();
+        assert!(e.starts_with("t.toml:10: bearing.clearance_m = -0.00003 is out of range"), "{e}");
+    }
+
+    #[test]
+    fn unknown_field_is_rejected_with_its_name() {
+        let bad = OK.replace("viscosity_pa_s = 0.05", "viscosity_pa_s = 0.05\nviscosty = 1");
+        let e = Study::from_str_named(&bad, "t.toml").unwrap_err().to_string();
+        assert!(e.contains("viscosty"), "{e}");
+    }
+}
