@@ -10,7 +10,7 @@
 //!
 //! # Data flow
 //! * The host assembles each grid's [`Stencil`] in f64 (same code as the CPU paths, so the
-//!   formulas are identical by construction), picks ω with [`auto_omega`] (f64), and
+//!   formulas are identical by construction), picks ω with `gpu_omega` (f64), and
 //!   uploads only the separable parts: per j (aE·eo, aW·wo, aE+aW, wθH³, src and three
 //!   integration weights, 32 B), per k (wz, an, as, 16 B) and the grid's orifice nodes
 //!   (aO, aO·Pᵢ, ⊙̄, 32 B each). Per 90×21 grid: 3.3 KB, against 7.5 KB for one f32 field.
@@ -55,7 +55,6 @@ pub mod integrals;
 pub mod sor;
 pub mod types;
 
-use crate::backend::sor::auto_omega;
 use crate::backend::{FilmBackend, FilmProblem, SolverParams};
 use crate::cavitation::Cavitation;
 use crate::film::FilmResult;
@@ -66,6 +65,28 @@ use std::fmt;
 use std::sync::Arc;
 use types::*;
 use wgpu::util::DeviceExt;
+
+/// Over-relaxation for the f32 kernel: Young's optimum with ρ_J the *largest* column
+/// estimate (the CPU's `auto_omega` takes the mean, which converges faster in f64). The
+/// f32 stopping test (pressure correction, see module docs) was validated against LU with
+/// this larger ω; with the mean-based ω it stopped some slowly converging grids early
+/// (2e-3 force error on one random hybrid case).
+fn gpu_omega(s: &Stencil) -> f64 {
+    let kmid = s.nz / 2;
+    let ct = if s.cut.is_some() { (PI / s.nt as f64).cos() } else { 1.0 };
+    let cz = (PI / (s.nz - 1) as f64).cos();
+    let mut rho: f64 = 0.0;
+    for j in 0..s.nt {
+        let at = s.wz[kmid] * (s.ae[j] + s.aw[j]);
+        let az = s.wth[j] * s.h3[j] * (s.an[kmid] + s.as_[kmid]);
+        rho = rho.max((at * ct + az * cz) / (at + az));
+    }
+    let w = 2.0 / (1.0 + (1.0 - rho * rho).max(0.0).sqrt());
+    match s.cavitation {
+        Cavitation::Gumbel => w.min(1.98),
+        Cavitation::Reynolds => w.min(1.9),
+    }
+}
 
 /// Workgroup memory the SOR shader declares (bytes, rounded up).
 pub const SHARED_BYTES: u32 = 32768;
@@ -208,7 +229,6 @@ struct Finish {
     q_inlet_p: f64,
     p_orifice: Vec<f64>,
     sum_ao: Vec<f64>,
-    sum_w: Vec<f64>,
 }
 
 fn prepare(pb: &FilmProblem<'_>, sp: &SolverParams) -> Result<Prepared, FilmError> {
@@ -253,7 +273,6 @@ fn prepare(pb: &FilmProblem<'_>, sp: &SolverParams) -> Result<Prepared, FilmErro
     let no = b.orifices.len();
     let mut on = Vec::new();
     let mut sum_ao = vec![0.0; no];
-    let mut sum_w = vec![0.0; no];
     for (idx, &oc) in s.ocoef.iter().enumerate() {
         if oc == 0.0 {
             continue;
@@ -263,7 +282,6 @@ fn prepare(pb: &FilmProblem<'_>, sp: &SolverParams) -> Result<Prepared, FilmErro
         let oid = oid.expect("ocoef ≠ 0 has an orifice id");
         let w = pb.grid.orifice_weight_m2[idx];
         sum_ao[oid] += a_o;
-        sum_w[oid] += w;
         on.push(OrNode {
             idx: idx as u32,
             oid: oid as u32,
@@ -302,7 +320,7 @@ fn prepare(pb: &FilmProblem<'_>, sp: &SolverParams) -> Result<Prepared, FilmErro
     let wz_sum: f64 = s.wz.iter().sum();
 
     let tol = sp.tolerance.max(GPU_TOLERANCE_FLOOR);
-    let omega = sp.omega.unwrap_or_else(|| auto_omega(&s));
+    let omega = sp.omega.unwrap_or_else(|| gpu_omega(&s));
     let mut flags = 0;
     if s.cavitation == Cavitation::Reynolds {
         flags |= FLAG_PROJECT;
@@ -339,7 +357,6 @@ fn prepare(pb: &FilmProblem<'_>, sp: &SolverParams) -> Result<Prepared, FilmErro
         q_inlet_p: k12 * h * h * h / (r * dist),
         p_orifice: s.p_orifice.clone(),
         sum_ao,
-        sum_w,
     };
     Ok(Prepared { nt, nz, jc, kc, on, params, tol, fin })
 }
@@ -371,7 +388,8 @@ fn finish(f: &Finish, o: &GridOut, osums: &[[f32; 2]], nt: usize) -> Result<Film
         friction_power_w: f.omega * f.r * friction,
         q_inj_m3_s: q_inj,
         orifice_conductance_m3_s_pa: f.sum_ao.iter().map(|a| f.k12 * a).collect(),
-        p_jb_pa: (0..no).map(|i| if f.sum_w[i] > 0.0 { osums[i][1] as f64 / f.sum_w[i] } else { 0.0 }).collect(),
+        // Conductance-weighted, as src/film.rs: q = G (P − p_jb) holds exactly.
+        p_jb_pa: (0..no).map(|i| if f.sum_ao[i] > 0.0 { osums[i][0] as f64 / f.sum_ao[i] } else { 0.0 }).collect(),
         q_side_m3_s: f.k12 * o.q_side_sum as f64,
         q_inlet_m3_s: f.q_inlet_drag - f.q_inlet_p * o.inlet_sum as f64,
         iterations: o.iterations as usize,
