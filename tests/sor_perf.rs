@@ -1,0 +1,139 @@
+//! The vectorised, colour-split SOR (`sor_solve`) against the scalar reference
+//! (`sor_solve_reference`): identical iterates, sweep counts, warm-start timing.
+
+use oilfilm::backend::sor::{sor_solve, sor_solve_reference};
+use oilfilm::reynolds::Stencil;
+use oilfilm::statics::unit_bearing;
+use oilfilm::*;
+use std::f64::consts::PI;
+
+fn hybrid(ld: f64, angles: &[f64]) -> Bearing {
+    let mut b = unit_bearing(ld);
+    for (i, &a) in angles.iter().enumerate() {
+        b.orifices.push(Orifice { angle_deg: a, z_m: 0.5 * b.width_m, diameter_m: 2e-3, length_m: 20e-3, channel: i });
+    }
+    b
+}
+
+/// Runs both solvers from the same start and checks they agree bit for bit.
+fn same(b: &Bearing, spec: GridSpec, opts: &FilmOptions, st: &JournalState, p_inj: &[f64], start: &[f64], prm: &SolverParams) -> (usize, Vec<f64>) {
+    let g = Grid::new(b, spec).unwrap();
+    let s = Stencil::assemble(b, &g, opts, st, p_inj).unwrap();
+    let mut p1 = start.to_vec();
+    let mut p2 = start.to_vec();
+    let i1 = sor_solve(&s, &mut p1, prm).unwrap();
+    let i2 = sor_solve_reference(&s, &mut p2, prm).unwrap();
+    // The stopping test is the same up to round-off (|Δ|·aP vs |Δ|/(1/aP)); the iterates
+    // are identical.
+    assert_eq!(i1.iterations, i2.iterations, "{opts:?} {st:?}");
+    assert!((i1.residual / i2.residual - 1.0).abs() < 1e-12);
+    for (a, c) in p1.iter().zip(&p2) {
+        assert_eq!(a.to_bits(), c.to_bits(), "{a} vs {c}");
+    }
+    (i1.iterations, p1)
+}
+
+#[test]
+fn split_sor_iterates_are_bit_identical_to_the_scalar_reference() {
+    let prm = SolverParams::default();
+    let tight = SolverParams { tolerance: 1e-11, max_iterations: 100_000, omega: None };
+    for (spec, ld, angles, p_inj) in [
+        (GridSpec::default(), 0.75, vec![], vec![]),
+        (GridSpec { n_theta: 60, n_z: 15 }, 0.5, vec![30.0], vec![3e6]),
+        (GridSpec { n_theta: 8, n_z: 5 }, 1.0, vec![], vec![]),
+        (GridSpec { n_theta: 18, n_z: 7 }, 1.0, vec![100.0], vec![1e6]),
+        (GridSpec { n_theta: 180, n_z: 41 }, 0.25, vec![200.0, 320.0], vec![8e6, 2e6]),
+    ] {
+        let b = hybrid(ld, &angles);
+        let n = Grid::new(&b, spec).unwrap().len();
+        for cav in [Cavitation::Gumbel, Cavitation::Reynolds] {
+            for boundary in [CircumferentialBoundary::MaxGap, CircumferentialBoundary::Periodic] {
+                let o = FilmOptions { cavitation: cav, boundary };
+                for (eps, psi) in [(0.05f64, 0.3f64), (0.6, 1.0), (0.9, 4.0)] {
+                    let c = b.clearance_m;
+                    let st = JournalState { x_m: eps * c * psi.cos(), y_m: eps * c * psi.sin(), vx_m_s: 1e-4, vy_m_s: -2e-4, omega_rad_s: 2.0 * PI * 25.0 };
+                    let (_, cold) = same(&b, spec, &o, &st, &p_inj, &vec![0.0; n], &tight);
+                    let st2 = JournalState { x_m: st.x_m * 1.001, ..st };
+                    same(&b, spec, &o, &st2, &p_inj, &cold, &prm);
+                }
+            }
+        }
+    }
+}
+
+/// Sweeps and time of the bench case (warm after a 0.1 % eccentricity change).
+#[test]
+fn bench_case_sweeps() {
+    let b = unit_bearing(0.75);
+    let g = Grid::new(&b, GridSpec::default()).unwrap();
+    let prm = SolverParams::default();
+    for cav in [Cavitation::Gumbel, Cavitation::Reynolds] {
+        let o = FilmOptions { cavitation: cav, ..Default::default() };
+        let s1 = JournalState::at_eccentricity(b.clearance_m, 0.6, 1.0, 314.0);
+        let s2 = JournalState::at_eccentricity(b.clearance_m, 0.6006, 1.0, 314.0);
+        let mut p0 = vec![0.0; g.len()];
+        sor_solve(&Stencil::assemble(&b, &g, &o, &s1, &[]).unwrap(), &mut p0, &prm).unwrap();
+        let st = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap();
+        let (warm, _) = same(&b, GridSpec::default(), &o, &s2, &[], &p0, &prm);
+        let mut pc = vec![0.0; g.len()];
+        let cold = sor_solve(&st, &mut pc, &prm).unwrap();
+        let reps = 2000;
+        let t = std::time::Instant::now();
+        for _ in 0..reps {
+            let mut p = p0.clone();
+            std::hint::black_box(sor_solve(&st, &mut p, &prm).unwrap());
+        }
+        let dt_new = t.elapsed().as_secs_f64() / reps as f64;
+        let t = std::time::Instant::now();
+        for _ in 0..reps / 4 {
+            let mut p = p0.clone();
+            std::hint::black_box(sor_solve_reference(&st, &mut p, &prm).unwrap());
+        }
+        let dt_ref = t.elapsed().as_secs_f64() / (reps / 4) as f64;
+        let t = std::time::Instant::now();
+        for _ in 0..reps {
+            std::hint::black_box(Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap());
+        }
+        let dt_asm = t.elapsed().as_secs_f64() / reps as f64;
+        let fixed = SolverParams { tolerance: 0.0, max_iterations: 1000, omega: None };
+        let t = std::time::Instant::now();
+        let mut p = p0.clone();
+        let _ = std::hint::black_box(sor_solve(&st, &mut p, &fixed));
+        let sweep_new = t.elapsed().as_secs_f64() / 1000.0;
+        let t = std::time::Instant::now();
+        let mut p = p0.clone();
+        let _ = std::hint::black_box(sor_solve_reference(&st, &mut p, &fixed));
+        let sweep_ref = t.elapsed().as_secs_f64() / 1000.0;
+        println!("{cav:?}: one sweep {:.2} µs (reference {:.2} µs)", 1e6 * sweep_new, 1e6 * sweep_ref);
+        println!(
+            "{cav:?}: warm {warm} sweeps, cold {} sweeps, ω {:.4}; warm solve {:.1} µs (reference {:.1} µs, ×{:.2}), assemble {:.1} µs",
+            cold.iterations, cold.omega, 1e6 * dt_new, 1e6 * dt_ref, dt_ref / dt_new, 1e6 * dt_asm
+        );
+    }
+}
+
+/// Sweep-time probe: minimum over 400 runs of 100 fixed sweeps (the minimum is robust on a
+/// shared machine). SOR_CAV=reynolds for Swift–Stieber.
+#[test]
+#[ignore]
+fn sweep_loop() {
+    let b = unit_bearing(0.75);
+    let g = Grid::new(&b, GridSpec::default()).unwrap();
+    let cav = if std::env::var("SOR_CAV").is_ok_and(|v| v == "reynolds") { Cavitation::Reynolds } else { Cavitation::Gumbel };
+    let o = FilmOptions { cavitation: cav, ..Default::default() };
+    let s1 = JournalState::at_eccentricity(b.clearance_m, 0.6, 1.0, 314.0);
+    let s2 = JournalState::at_eccentricity(b.clearance_m, 0.6006, 1.0, 314.0);
+    let st = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap();
+    let prm = SolverParams::default();
+    let mut p0 = vec![0.0; g.len()];
+    sor_solve(&Stencil::assemble(&b, &g, &o, &s1, &[]).unwrap(), &mut p0, &prm).unwrap();
+    let fixed = SolverParams { tolerance: 0.0, max_iterations: 100, omega: None };
+    let min_time = |f: &dyn Fn()| (0..400).map(|_| { let t = std::time::Instant::now(); f(); t.elapsed().as_secs_f64() }).fold(f64::INFINITY, f64::min);
+    let sweep_new = min_time(&|| { let mut p = p0.clone(); let _ = std::hint::black_box(sor_solve(&st, &mut p, &fixed)); }) / 100.0;
+    let sweep_ref = min_time(&|| { let mut p = p0.clone(); let _ = std::hint::black_box(sor_solve_reference(&st, &mut p, &fixed)); }) / 100.0;
+    let warm_new = min_time(&|| { let mut p = p0.clone(); let s = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap(); std::hint::black_box(sor_solve(&s, &mut p, &prm).unwrap()); });
+    let warm_ref = min_time(&|| { let mut p = p0.clone(); let s = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap(); std::hint::black_box(sor_solve_reference(&s, &mut p, &prm).unwrap()); });
+    let asm = min_time(&|| { std::hint::black_box(Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap()); });
+    println!("{cav:?} (min of 400): sweep {:.3} µs (reference {:.3}); warm solve incl. assemble {:.1} µs (reference {:.1}); assemble {:.1} µs",
+        1e6 * sweep_new, 1e6 * sweep_ref, 1e6 * warm_new, 1e6 * warm_ref, 1e6 * asm);
+}
