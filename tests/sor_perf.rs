@@ -23,10 +23,10 @@ fn same(b: &Bearing, spec: GridSpec, opts: &FilmOptions, st: &JournalState, p_in
     let mut p2 = start.to_vec();
     let i1 = sor_solve(&s, &mut p1, prm).unwrap();
     let i2 = sor_solve_reference(&s, &mut p2, prm).unwrap();
-    // The stopping test is the same up to round-off (|Δ|·aP vs |Δ|/(1/aP)); the iterates
-    // are identical.
+    // The stopping test is the same up to round-off (|Δ|·aP with aP in f32 vs |Δ|/(1/aP));
+    // the iterates are identical.
     assert_eq!(i1.iterations, i2.iterations, "{opts:?} {st:?}");
-    assert!((i1.residual / i2.residual - 1.0).abs() < 1e-12);
+    assert!((i1.residual / i2.residual - 1.0).abs() < 1e-6, "{} vs {}", i1.residual, i2.residual);
     for (a, c) in p1.iter().zip(&p2) {
         assert_eq!(a.to_bits(), c.to_bits(), "{a} vs {c}");
     }
@@ -126,14 +126,48 @@ fn sweep_loop() {
     let st = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap();
     let prm = SolverParams::default();
     let mut p0 = vec![0.0; g.len()];
-    sor_solve(&Stencil::assemble(&b, &g, &o, &s1, &[]).unwrap(), &mut p0, &prm).unwrap();
+    sor_solve_reference(&Stencil::assemble(&b, &g, &o, &s1, &[]).unwrap(), &mut p0, &prm).unwrap();
     let fixed = SolverParams { tolerance: 0.0, max_iterations: 100, omega: None };
     let min_time = |f: &dyn Fn()| (0..400).map(|_| { let t = std::time::Instant::now(); f(); t.elapsed().as_secs_f64() }).fold(f64::INFINITY, f64::min);
     let sweep_new = min_time(&|| { let mut p = p0.clone(); let _ = std::hint::black_box(sor_solve(&st, &mut p, &fixed)); }) / 100.0;
     let sweep_ref = min_time(&|| { let mut p = p0.clone(); let _ = std::hint::black_box(sor_solve_reference(&st, &mut p, &fixed)); }) / 100.0;
-    let warm_new = min_time(&|| { let mut p = p0.clone(); let s = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap(); std::hint::black_box(sor_solve(&s, &mut p, &prm).unwrap()); });
+    let warm_new = min_time(&|| { let mut p = p0.clone(); let s = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap(); let _ = std::hint::black_box(sor_solve(&s, &mut p, &prm)); });
     let warm_ref = min_time(&|| { let mut p = p0.clone(); let s = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap(); std::hint::black_box(sor_solve_reference(&s, &mut p, &prm).unwrap()); });
     let asm = min_time(&|| { std::hint::black_box(Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap()); });
     println!("{cav:?} (min of 400): sweep {:.3} µs (reference {:.3}); warm solve incl. assemble {:.1} µs (reference {:.1}); assemble {:.1} µs",
         1e6 * sweep_new, 1e6 * sweep_ref, 1e6 * warm_new, 1e6 * warm_ref, 1e6 * asm);
+}
+
+/// ω scan: sweeps of cold and warm (0.1 % ε step) solves against ω, and `auto_omega`.
+#[test]
+#[ignore]
+fn omega_scan() {
+    for ld in [0.25, 0.5, 0.75, 1.0] {
+        for eps in [0.1, 0.3, 0.6, 0.9] {
+            for cav in [Cavitation::Gumbel, Cavitation::Reynolds] {
+                let b = unit_bearing(ld);
+                let g = Grid::new(&b, GridSpec::default()).unwrap();
+                let o = FilmOptions { cavitation: cav, ..Default::default() };
+                let s1 = JournalState::at_eccentricity(b.clearance_m, eps, 1.0, 314.0);
+                let s2 = JournalState::at_eccentricity(b.clearance_m, eps * 1.001, 1.0, 314.0);
+                let st1 = Stencil::assemble(&b, &g, &o, &s1, &[]).unwrap();
+                let st2 = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap();
+                let prm = SolverParams::default();
+                let mut p0 = vec![0.0; g.len()];
+                let auto = sor_solve(&st1, &mut p0, &SolverParams { tolerance: 1e-10, ..prm }).unwrap().omega;
+                let count = |w: f64, warm: bool| {
+                    let mut p = if warm { p0.clone() } else { vec![0.0; g.len()] };
+                    sor_solve(&st2, &mut p, &SolverParams { omega: Some(w), max_iterations: 5000, ..prm }).map(|i| i.iterations).unwrap_or(9999)
+                };
+                let ws: Vec<f64> = (0..=40).map(|i| 1.60 + 0.0095 * i as f64).collect();
+                let best = |warm: bool| ws.iter().map(|&w| (count(w, warm), w)).min_by_key(|x| x.0).unwrap();
+                let (bc, bcw) = best(false);
+                let (bw, bww) = best(true);
+                println!(
+                    "L/D {ld:4} ε {eps:3} {:8}: auto ω {auto:.3} cold {:4} warm {:3} | best cold {bc:4} @ {bcw:.3}, best warm {bw:3} @ {bww:.3}",
+                    format!("{cav:?}"), count(auto, false), count(auto, true)
+                );
+            }
+        }
+    }
 }

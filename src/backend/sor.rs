@@ -52,42 +52,51 @@ pub fn auto_omega(s: &Stencil) -> f64 {
 /// Storage of the colour-split field and coefficients.
 ///
 /// The unknowns are split by the parity q of j (j = 2i + q) into two arrays, and within
-/// each array the even rows k come first (block A), then the odd rows (block B); each row
-/// holds m = Nθ/2 nodes plus one ghost slot for the periodic wrap: node (2i + q, k) lives
-/// at slot `pos(k)·(m+1) + i + q`, the ghost of a q = 0 row (a copy of its node 0) at the
-/// row's end, that of a q = 1 row (a copy of its node m−1) at the row's start.
+/// each array the even rows k come first (block A), then the odd rows (block B). Each row
+/// holds m = Nθ/2 nodes and one ghost slot for the periodic wrap, padded to a multiple of
+/// 8 slots: node (2i + q, k) lives at slot `OFF + pos(k)·rs + i + q`; the ghost of a q = 0
+/// row (a copy of its node 0) follows its last node, that of a q = 1 row (a copy of its
+/// node m−1) precedes its first.
 ///
-/// Colour c is {q = 0, k ≡ c} ∪ {q = 1, k ≡ c + 1} (mod 2): two whole blocks. Within a
-/// block every neighbour is at a constant offset — N/S in the other block of the same
-/// array, E/W in the same row of the other array, with the wrap-around neighbour read from
-/// the ghost — so a colour's update is two flat loops of ≈ (Nz−2)/2 · (m+1) nodes with no
-/// index arithmetic: the compiler vectorises them. Ghost slots carry zero coefficients
-/// (harmless updates, zero residual) and are refreshed after each block.
+/// Colour c is {q = 0, k ≡ c} ∪ {q = 1, k ≡ c + 1} (mod 2): two whole blocks. Every
+/// neighbour is at a constant offset — N/S in the other block of the same array, E/W in the
+/// same row of the other array, the wrap-around one read from the ghost — so a row's update
+/// is a contiguous loop of whole 8-lane chunks. Ghost and pad slots carry zero coefficients
+/// (harmless updates, zero residual); ghosts are refreshed after each block.
 #[derive(Debug, Clone, Copy)]
 struct Layout {
     m: usize,
-    /// Row stride m + 1.
+    /// Row stride: m + 1 rounded up to a multiple of [`LANES`].
     rs: usize,
     nz: usize,
     /// Rows in block A (even k).
     na: usize,
 }
 
+/// Vector lanes of a chunk (8 × f64 = one AVX-512 register, two AVX2 ones).
+const LANES: usize = 8;
+/// Leading slack of every array, so that reads at slot −1 of the first row stay inside.
+const OFF: usize = LANES;
+
 impl Layout {
     fn new(nt: usize, nz: usize) -> Layout {
         let m = nt / 2;
-        Layout { m, rs: m + 1, nz, na: nz.div_ceil(2) }
+        Layout { m, rs: (m + 1).div_ceil(LANES) * LANES, nz, na: nz.div_ceil(2) }
     }
+    /// Array length: slack, rows, trailing slack (reads at slot rs of the last row).
     fn len(&self) -> usize {
-        self.nz * self.rs
+        OFF + self.nz * self.rs + LANES
     }
     fn pos(&self, k: usize) -> usize {
         if k % 2 == 0 { k / 2 } else { self.na + k / 2 }
     }
-    fn slot(&self, q: usize, k: usize, i: usize) -> usize {
-        self.pos(k) * self.rs + i + q
+    fn row_of(&self, pos: usize) -> usize {
+        if pos < self.na { 2 * pos } else { 2 * (pos - self.na) + 1 }
     }
-    /// Rows (positions in the array) of the interior rows k ≡ par (mod 2), as a range.
+    fn slot(&self, q: usize, k: usize, i: usize) -> usize {
+        OFF + self.pos(k) * self.rs + i + q
+    }
+    /// Positions (rows of the array) of the interior rows k ≡ par (mod 2).
     fn interior(&self, par: usize) -> std::ops::Range<usize> {
         let first = if par == 0 { 2 } else { 1 };
         let last = if (self.nz - 2) % 2 == par { self.nz - 2 } else { self.nz - 3 };
@@ -98,186 +107,153 @@ impl Layout {
     }
 }
 
-/// Coefficients of one parity array, in the field's layout (0 at ghosts and edges).
+/// Coefficients of one parity array. The stencil is separable except for the diagonal and
+/// the orifice terms (see `reynolds`): aE·open = wz_k · (ae_j·open_j), aW likewise,
+/// aN = (wθ_j H³_j) · an_k, aS = (wθ_j H³_j) · as_k — the same products as
+/// [`Stencil::coeffs`], so bit for bit the same values — so only 1/aP, b (f64) and aP (f32,
+/// for the residual only) are stored per node: 20 bytes instead of 56, and the working set
+/// of a 90×21 grid fits the L1 cache.
 #[derive(Debug, Default, Clone)]
 struct Half {
-    /// aE·open, aW·open, aN, aS, 1/aP, aP, b.
+    inv: Vec<f64>,
+    b: Vec<f64>,
+    ap: Vec<f32>,
+    /// Per slot of a row (rs long, 0 at ghost and pads): ae·open, aw·open, wθ·H³.
     ae: Vec<f64>,
     aw: Vec<f64>,
-    an: Vec<f64>,
-    as_: Vec<f64>,
-    inv: Vec<f64>,
-    ap: Vec<f64>,
-    b: Vec<f64>,
-}
-
-/// The coefficient slices of a run of nodes.
-#[derive(Clone, Copy)]
-struct Run<'a> {
-    ae: &'a [f64],
-    aw: &'a [f64],
-    an: &'a [f64],
-    as_: &'a [f64],
-    inv: &'a [f64],
-    ap: &'a [f64],
-    b: &'a [f64],
+    t: Vec<f64>,
 }
 
 impl Half {
     fn new(s: &Stencil, l: &Layout, q: usize) -> Half {
         let n = l.len();
         let mut h = Half {
-            ae: vec![0.0; n],
-            aw: vec![0.0; n],
-            an: vec![0.0; n],
-            as_: vec![0.0; n],
             inv: vec![0.0; n],
-            ap: vec![0.0; n],
             b: vec![0.0; n],
+            ap: vec![0.0; n],
+            ae: vec![0.0; l.rs],
+            aw: vec![0.0; l.rs],
+            t: vec![0.0; l.rs],
         };
+        for i in 0..l.m {
+            let j = 2 * i + q;
+            h.ae[i + q] = s.ae[j] * s.east_open[j];
+            h.aw[i + q] = s.aw[j] * s.west_open[j];
+            h.t[i + q] = s.wth[j] * s.h3[j];
+        }
         for k in 1..s.nz - 1 {
             for i in 0..l.m {
                 let j = 2 * i + q;
-                let (a_e, a_w, a_n, a_s, a_p, b) = s.coeffs(j, k);
+                let (_, _, _, _, a_p, b) = s.coeffs(j, k);
                 let x = l.slot(q, k, i);
-                h.ae[x] = a_e * s.east_open[j];
-                h.aw[x] = a_w * s.west_open[j];
-                h.an[x] = a_n;
-                h.as_[x] = a_s;
                 h.inv[x] = 1.0 / a_p;
-                h.ap[x] = a_p;
                 h.b[x] = b;
+                h.ap[x] = a_p as f32;
             }
         }
         h
     }
-
-    #[inline(always)]
-    fn run(&self, r: std::ops::Range<usize>) -> Run<'_> {
-        Run {
-            ae: &self.ae[r.clone()],
-            aw: &self.aw[r.clone()],
-            an: &self.an[r.clone()],
-            as_: &self.as_[r.clone()],
-            inv: &self.inv[r.clone()],
-            ap: &self.ap[r.clone()],
-            b: &self.b[r],
-        }
-    }
 }
 
-/// One node: the same operations, in the same order, as the scalar reference, so the
-/// iterates are bit-identical. Returns the new value and |gs − old|·aP (= |residual| before
-/// the update), or 0 for a node the projection holds at 0 that wants no pressure.
+/// Relaxes one row (`t`, rs slots) from its east/west/north/south neighbour rows and folds
+/// |residual| into `acc`. Row scalars: wz, an, as. Per node: the same operations, in the
+/// same order, as the scalar reference, so the iterates are bit-identical; the residual is
+/// |gs − old|·aP (= |b − A p| before the update; 0 for a node the projection holds at 0
+/// that wants no pressure). Whole chunks of [`LANES`] with per-lane maxima: vector code.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn node<const PROJ: bool>(old: f64, pe: f64, pw: f64, pn: f64, ps: f64, c: &Run<'_>, x: usize, omega: f64) -> (f64, f64) {
-    let rhs = c.b[x] + c.ae[x] * pe + c.aw[x] * pw + c.an[x] * pn + c.as_[x] * ps;
-    let gs = rhs * c.inv[x];
-    let d = gs - old;
-    let mut new = old + omega * d;
-    let mut r = d.abs() * c.ap[x];
-    if PROJ {
-        new = if new > 0.0 { new } else { 0.0 };
-        if old <= 0.0 && gs <= 0.0 {
-            r = 0.0;
+fn relax_row<const PROJ: bool>(
+    t: &mut [f64],
+    e: &[f64],
+    w: &[f64],
+    n: &[f64],
+    s: &[f64],
+    inv: &[f64],
+    b: &[f64],
+    ap: &[f32],
+    h: &Half,
+    (wz, an, as_): (f64, f64, f64),
+    omega: f64,
+    acc: &mut [f64; LANES],
+) {
+    let rs = h.ae.len();
+    for c in 0..rs / LANES {
+        let r = c * LANES..(c + 1) * LANES;
+        let tt: &mut [f64; LANES] = (&mut t[r.clone()]).try_into().unwrap();
+        let arr = |v: &[f64]| -> [f64; LANES] { v[r.clone()].try_into().unwrap() };
+        let (ee, ww, nn, ss, iv, bb, ce, cw, ct) = (arr(e), arr(w), arr(n), arr(s), arr(inv), arr(b), arr(&h.ae), arr(&h.aw), arr(&h.t));
+        let aa: [f32; LANES] = ap[r.clone()].try_into().unwrap();
+        for l in 0..LANES {
+            let old = tt[l];
+            let rhs = bb[l] + (wz * ce[l]) * ee[l] + (wz * cw[l]) * ww[l] + (ct[l] * an) * nn[l] + (ct[l] * as_) * ss[l];
+            let gs = rhs * iv[l];
+            let d = gs - old;
+            let mut new = old + omega * d;
+            let mut res = d.abs() * aa[l] as f64;
+            if PROJ {
+                new = if new > 0.0 { new } else { 0.0 };
+                if old <= 0.0 && gs <= 0.0 {
+                    res = 0.0;
+                }
+            }
+            tt[l] = new;
+            // max ignoring NaN, as f64::max in the reference.
+            acc[l] = if res > acc[l] { res } else { acc[l] };
         }
     }
-    (new, r)
 }
 
-/// Relaxes the run `t` from its east/west/north/south neighbour runs and writes each
-/// node's |residual| to `r`. A plain loop over equal-length slices (no reduction inside,
-/// no early exit), which the compiler vectorises.
+/// One red-black sweep; returns the largest |residual|.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn relax<const PROJ: bool>(t: &mut [f64], e: &[f64], w: &[f64], n: &[f64], s: &[f64], c: Run<'_>, omega: f64, r: &mut [f64]) {
-    let len = t.len();
-    let (e, w, n, s, r) = (&e[..len], &w[..len], &n[..len], &s[..len], &mut r[..len]);
-    let c = Run {
-        ae: &c.ae[..len],
-        aw: &c.aw[..len],
-        an: &c.an[..len],
-        as_: &c.as_[..len],
-        inv: &c.inv[..len],
-        ap: &c.ap[..len],
-        b: &c.b[..len],
-    };
-    for x in 0..len {
-        let (v, rx) = node::<PROJ>(t[x], e[x], w[x], n[x], s[x], &c, x, omega);
-        t[x] = v;
-        r[x] = rx;
-    }
-}
-
-/// max over `r`, ignoring NaN as f64::max does, in 32 independent lanes.
-#[inline(always)]
-fn max_of(r: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 32];
-    let mut ch = r.chunks_exact(32);
-    for c in &mut ch {
-        for l in 0..32 {
-            acc[l] = if c[l] > acc[l] { c[l] } else { acc[l] };
-        }
-    }
-    for (l, &v) in ch.remainder().iter().enumerate() {
-        acc[l] = if v > acc[l] { v } else { acc[l] };
-    }
-    acc.iter().fold(0.0, |a: f64, &v| if v > a { v } else { a })
-}
-
-/// One red-black sweep; returns the largest |residual|. `rbuf` (2 × the layout's length)
-/// receives the residual of every slot (0 at ghosts and edges).
-#[inline(always)]
-fn sweep<const PROJ: bool>(x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, omega: f64, rbuf: &mut [f64]) -> f64 {
-    let (rs, na, m) = (l.rs, l.na, l.m);
-    let split = na * rs;
+fn sweep<const PROJ: bool>(x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, s: &Stencil, omega: f64) -> f64 {
+    let (rs, m) = (l.rs, l.m);
+    let split = OFF + l.na * rs;
+    let mut acc = [0.0f64; LANES];
     for color in 0..2 {
         for q in 0..2 {
             // Rows of parity array q in colour `color`: k ≡ color + q (mod 2).
             let par = (color + q) % 2;
-            let rows = l.interior(par);
-            if rows.is_empty() {
-                continue;
-            }
+            let hq = &h[q];
             let (x0, x1) = x.split_at_mut(1);
             let (xq, xo) = if q == 0 { (&mut x0[0], &x1[0]) } else { (&mut x1[0], &x0[0]) };
-            // Slot range of the block's interior rows; trimmed by the one ghost at the end
-            // (q = 0) or start (q = 1) whose east/west read would leave the array.
-            let (lo, hi) = (rows.start * rs + q, rows.end * rs - 1 + q);
-            let (a, b) = xq.split_at_mut(split);
-            // (target, N, S): N/S of block A (k = 2r) are rows 2r ± 1 at B's positions r
-            // and r − 1; those of block B (k = 2r + 1) are A's r + 1 and r.
-            let (t, nn, ss): (&mut [f64], &[f64], &[f64]) = if par == 0 {
-                (&mut a[lo..hi], &b[lo..hi], &b[lo - rs..hi - rs])
-            } else {
-                (&mut b[lo - split..hi - split], &a[lo - split + rs..hi - split + rs], &a[lo - split..hi - split])
-            };
-            // E/W: for q = 0 (j = 2i) the odd nodes i and i − 1 sit at slots +1 and 0 of
-            // the other array; for q = 1 (j = 2i + 1) the even nodes i + 1 and i at 0 and −1.
-            let (ee, ww) = if q == 0 { (&xo[lo + 1..hi + 1], &xo[lo..hi]) } else { (&xo[lo..hi], &xo[lo - 1..hi - 1]) };
-            let rr = &mut rbuf[q * l.len() + lo..q * l.len() + hi];
-            relax::<PROJ>(t, ee, ww, nn, ss, h[q].run(lo..hi), omega, rr);
-            // Refresh the ghosts of the rows just updated.
-            for p in rows {
-                let row = &mut xq[p * rs..(p + 1) * rs];
-                if q == 0 {
-                    row[m] = row[0];
+            for p in l.interior(par) {
+                let k = l.row_of(p);
+                let lo = OFF + p * rs;
+                let hi = lo + rs;
+                let (a, bb) = xq.split_at_mut(split);
+                // (target, N, S): N/S of a block-A row (k = 2r, slot lo) are rows 2r ± 1 at
+                // lo + (na·rs) and lo + (na − 1)·rs; those of a block-B row are at
+                // lo − (na − 1)·rs and lo − na·rs.
+                let (t, nn, ss): (&mut [f64], &[f64], &[f64]) = if par == 0 {
+                    let d = split - OFF;
+                    (&mut a[lo..hi], &bb[lo + d - split..hi + d - split], &bb[lo + d - rs - split..hi + d - rs - split])
                 } else {
-                    row[0] = row[m];
+                    let d = split - OFF;
+                    (&mut bb[lo - split..hi - split], &a[lo - d + rs..hi - d + rs], &a[lo - d..hi - d])
+                };
+                // E/W: for q = 0 (j = 2i) the odd nodes i and i − 1 are at the other array's
+                // same slot + 1 and + 0; for q = 1 (j = 2i + 1) the even nodes i + 1 and i at
+                // + 0 and − 1.
+                let (ee, ww) = if q == 0 { (&xo[lo + 1..hi + 1], &xo[lo..hi]) } else { (&xo[lo..hi], &xo[lo - 1..hi - 1]) };
+                relax_row::<PROJ>(t, ee, ww, nn, ss, &hq.inv[lo..hi], &hq.b[lo..hi], &hq.ap[lo..hi], hq, (s.wz[k], s.an[k], s.as_[k]), omega, &mut acc);
+                // Refresh the ghost.
+                if q == 0 {
+                    xq[lo + m] = xq[lo];
+                } else {
+                    xq[lo] = xq[lo + m];
                 }
             }
         }
     }
-    max_of(rbuf)
+    acc.iter().fold(0.0, |a: f64, &v| if v > a { v } else { a })
 }
 
 #[inline(always)]
-fn iterate<const PROJ: bool>(x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, omega: f64, inv_scale: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
+fn iterate<const PROJ: bool>(x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, s: &Stencil, omega: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
+    let inv_scale = 1.0 / s.b_scale;
     let mut residual = f64::INFINITY;
-    let mut rbuf = vec![0.0; 2 * l.len()];
     for it in 1..=params.max_iterations {
-        residual = sweep::<PROJ>(x, h, l, omega, &mut rbuf) * inv_scale;
+        residual = sweep::<PROJ>(x, h, l, s, omega) * inv_scale;
         if !residual.is_finite() {
             return Err(FilmError::NonFinite(format!("SOR residual {residual} at sweep {it}")));
         }
@@ -289,22 +265,22 @@ fn iterate<const PROJ: bool>(x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, o
 }
 
 #[inline(always)]
-fn iterate_any(proj: bool, x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, omega: f64, inv_scale: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
-    if proj { iterate::<true>(x, h, l, omega, inv_scale, params) } else { iterate::<false>(x, h, l, omega, inv_scale, params) }
+fn iterate_any(x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, s: &Stencil, omega: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
+    if s.cavitation == Cavitation::Reynolds { iterate::<true>(x, h, l, s, omega, params) } else { iterate::<false>(x, h, l, s, omega, params) }
 }
 
 /// The same loop compiled for AVX2 / AVX-512F. No FMA contraction happens (Rust never
 /// fuses a·b + c), so the arithmetic, hence every bit of the result, is the baseline's.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn iterate_avx2(proj: bool, x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, omega: f64, inv_scale: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
-    iterate_any(proj, x, h, l, omega, inv_scale, params)
+fn iterate_avx2(x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, s: &Stencil, omega: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
+    iterate_any(x, h, l, s, omega, params)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn iterate_avx512(proj: bool, x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, omega: f64, inv_scale: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
-    iterate_any(proj, x, h, l, omega, inv_scale, params)
+fn iterate_avx512(x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, s: &Stencil, omega: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
+    iterate_any(x, h, l, s, omega, params)
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -354,17 +330,15 @@ pub fn sor_solve(s: &Stencil, p: &mut [f64], params: &SolverParams) -> Result<So
         x[0][l.slot(0, k, l.m)] = x[0][l.slot(0, k, 0)];
         x[1][l.slot(1, k, 0) - 1] = x[1][l.slot(1, k, l.m - 1)];
     }
-    let inv_scale = 1.0 / s.b_scale;
-    let proj = s.cavitation == Cavitation::Reynolds;
     #[cfg(target_arch = "x86_64")]
     let info = match isa() {
         // SAFETY: the features were detected at run time.
-        Isa::Avx512 => unsafe { iterate_avx512(proj, &mut x, &h, &l, omega, inv_scale, params) },
-        Isa::Avx2 => unsafe { iterate_avx2(proj, &mut x, &h, &l, omega, inv_scale, params) },
-        Isa::Base => iterate_any(proj, &mut x, &h, &l, omega, inv_scale, params),
+        Isa::Avx512 => unsafe { iterate_avx512(&mut x, &h, &l, s, omega, params) },
+        Isa::Avx2 => unsafe { iterate_avx2(&mut x, &h, &l, s, omega, params) },
+        Isa::Base => iterate_any(&mut x, &h, &l, s, omega, params),
     };
     #[cfg(not(target_arch = "x86_64"))]
-    let info = iterate_any(proj, &mut x, &h, &l, omega, inv_scale, params);
+    let info = iterate_any(&mut x, &h, &l, s, omega, params);
     // The field is written back even on failure, as the reference does.
     for k in 0..nz {
         for i in 0..l.m {
