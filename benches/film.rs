@@ -1,7 +1,8 @@
-//! One 90×21 film solve (SOR warm after a 0.1 % eccentricity change, SOR cold, LU) and a
+//! One 90×21 film solve (SOR warm after a 0.1 % eccentricity change — also with the previous
+//! scalar SOR for a ratio within one run —, SOR cold, LU) and a
 //! batch of 1024 grids with SOR over all cores. Figures go to the README.
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
-use oilfilm::backend::sor::sor_solve;
+use oilfilm::backend::sor::{sor_solve, sor_solve_reference};
 use oilfilm::reynolds::Stencil;
 use oilfilm::statics::unit_bearing;
 use oilfilm::*;
@@ -26,6 +27,17 @@ fn single(c: &mut Criterion) {
                 |mut p| {
                     let st = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap();
                     sor_solve(&st, &mut p, &prm).unwrap()
+                },
+                BatchSize::SmallInput,
+            )
+        });
+        // The previous scalar SOR (same iterates), for a ratio within one run.
+        g1.bench_function(format!("sor_warm_{name}_scalar_ref"), |bench| {
+            bench.iter_batched(
+                || p0.clone(),
+                |mut p| {
+                    let st = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap();
+                    sor_solve_reference(&st, &mut p, &prm).unwrap()
                 },
                 BatchSize::SmallInput,
             )

@@ -177,11 +177,13 @@ fn relax_row<const PROJ: bool>(
     acc: &mut [f64; LANES],
 ) {
     let rs = h.ae.len();
+    let (t, e, w, n, s, inv, b, ap) = (&mut t[..rs], &e[..rs], &w[..rs], &n[..rs], &s[..rs], &inv[..rs], &b[..rs], &ap[..rs]);
+    let (ce, cw, ct) = (&h.ae[..rs], &h.aw[..rs], &h.t[..rs]);
     for c in 0..rs / LANES {
         let r = c * LANES..(c + 1) * LANES;
         let tt: &mut [f64; LANES] = (&mut t[r.clone()]).try_into().unwrap();
         let arr = |v: &[f64]| -> [f64; LANES] { v[r.clone()].try_into().unwrap() };
-        let (ee, ww, nn, ss, iv, bb, ce, cw, ct) = (arr(e), arr(w), arr(n), arr(s), arr(inv), arr(b), arr(&h.ae), arr(&h.aw), arr(&h.t));
+        let (ee, ww, nn, ss, iv, bb, ce, cw, ct) = (arr(e), arr(w), arr(n), arr(s), arr(inv), arr(b), arr(ce), arr(cw), arr(ct));
         let aa: [f32; LANES] = ap[r.clone()].try_into().unwrap();
         for l in 0..LANES {
             let old = tt[l];
