@@ -125,30 +125,49 @@ struct Half {
 }
 
 impl Half {
+    /// Builds the arrays with the operations of [`Stencil::coeffs`] (so the same bits): a
+    /// vectorisable pass for the nodes without an orifice term (aO = 0, b = 0·0 − wz·src),
+    /// then `coeffs` itself for the few orifice nodes.
     fn new(s: &Stencil, l: &Layout, q: usize) -> Half {
-        let n = l.len();
+        let (n, rs, m) = (l.len(), l.rs, l.m);
         let mut h = Half {
             inv: vec![0.0; n],
             b: vec![0.0; n],
             ap: vec![0.0; n],
-            ae: vec![0.0; l.rs],
-            aw: vec![0.0; l.rs],
-            t: vec![0.0; l.rs],
+            ae: vec![0.0; rs],
+            aw: vec![0.0; rs],
+            t: vec![0.0; rs],
         };
-        for i in 0..l.m {
+        // Raw per-slot column data of this parity (slot i + q holds j = 2i + q).
+        let (mut cae, mut caw, mut csrc) = (vec![0.0; rs], vec![0.0; rs], vec![0.0; rs]);
+        for i in 0..m {
             let j = 2 * i + q;
+            cae[i + q] = s.ae[j];
+            caw[i + q] = s.aw[j];
+            csrc[i + q] = s.src[j];
             h.ae[i + q] = s.ae[j] * s.east_open[j];
             h.aw[i + q] = s.aw[j] * s.west_open[j];
             h.t[i + q] = s.wth[j] * s.h3[j];
         }
+        let (cae, caw, csrc, ct) = (&cae[q..m + q], &caw[q..m + q], &csrc[q..m + q], &h.t[q..m + q]);
         for k in 1..s.nz - 1 {
-            for i in 0..l.m {
+            let (wz, an, as_) = (s.wz[k], s.an[k], s.as_[k]);
+            let lo = l.slot(q, k, 0);
+            let (inv, b, ap) = (&mut h.inv[lo..lo + m], &mut h.b[lo..lo + m], &mut h.ap[lo..lo + m]);
+            for x in 0..m {
+                let a_p = wz * cae[x] + wz * caw[x] + ct[x] * an + ct[x] * as_ + 0.0;
+                inv[x] = 1.0 / a_p;
+                b[x] = 0.0 * 0.0 - wz * csrc[x];
+                ap[x] = a_p as f32;
+            }
+            for i in 0..m {
                 let j = 2 * i + q;
-                let (_, _, _, _, a_p, b) = s.coeffs(j, k);
-                let x = l.slot(q, k, i);
-                h.inv[x] = 1.0 / a_p;
-                h.b[x] = b;
-                h.ap[x] = a_p as f32;
+                if s.ocoef[k * s.nt + j] != 0.0 {
+                    let (_, _, _, _, a_p, bb) = s.coeffs(j, k);
+                    h.inv[lo + i] = 1.0 / a_p;
+                    h.b[lo + i] = bb;
+                    h.ap[lo + i] = a_p as f32;
+                }
             }
         }
         h
