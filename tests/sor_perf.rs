@@ -133,6 +133,9 @@ fn sweep_loop() {
     let sweep_ref = min_time(&|| { let mut p = p0.clone(); let _ = std::hint::black_box(sor_solve_reference(&st, &mut p, &fixed)); }) / 100.0;
     let warm_new = min_time(&|| { let mut p = p0.clone(); let s = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap(); let _ = std::hint::black_box(sor_solve(&s, &mut p, &prm)); });
     let warm_ref = min_time(&|| { let mut p = p0.clone(); let s = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap(); std::hint::black_box(sor_solve_reference(&s, &mut p, &prm).unwrap()); });
+    let one = SolverParams { tolerance: 0.0, max_iterations: 1, omega: None };
+    let setup = min_time(&|| { let mut p = p0.clone(); let _ = std::hint::black_box(sor_solve(&st, &mut p, &one)); });
+    println!("setup + 1 sweep: {:.2} µs", 1e6 * setup);
     let asm = min_time(&|| { std::hint::black_box(Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap()); });
     println!("{cav:?} (min of 400): sweep {:.3} µs (reference {:.3}); warm solve incl. assemble {:.1} µs (reference {:.1}); assemble {:.1} µs",
         1e6 * sweep_new, 1e6 * sweep_ref, 1e6 * warm_new, 1e6 * warm_ref, 1e6 * asm);
@@ -169,5 +172,20 @@ fn omega_scan() {
                 );
             }
         }
+    }
+}
+
+#[test]
+#[ignore]
+fn setup_loop() {
+    let b = unit_bearing(0.75);
+    let g = Grid::new(&b, GridSpec::default()).unwrap();
+    let o = FilmOptions::default();
+    let s2 = JournalState::at_eccentricity(b.clearance_m, 0.6006, 1.0, 314.0);
+    let st = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap();
+    let one = SolverParams { tolerance: 0.0, max_iterations: 1, omega: None };
+    let mut p = vec![0.0; g.len()];
+    for _ in 0..100_000 {
+        let _ = std::hint::black_box(sor_solve(&st, &mut p, &one));
     }
 }

@@ -128,6 +128,7 @@ impl Half {
     /// Builds the arrays with the operations of [`Stencil::coeffs`] (so the same bits): a
     /// vectorisable pass for the nodes without an orifice term (aO = 0, b = 0·0 − wz·src),
     /// then `coeffs` itself for the few orifice nodes.
+    #[inline(always)]
     fn new(s: &Stencil, l: &Layout, q: usize) -> Half {
         let (n, rs, m) = (l.len(), l.rs, l.m);
         let mut h = Half {
@@ -160,9 +161,14 @@ impl Half {
                 b[x] = 0.0 * 0.0 - wz * csrc[x];
                 ap[x] = a_p as f32;
             }
+            // Orifice nodes (rare; most rows have none).
+            let orow = &s.ocoef[k * s.nt..(k + 1) * s.nt];
+            if !orow.iter().fold(false, |a, &v| a | (v != 0.0)) {
+                continue;
+            }
             for i in 0..m {
                 let j = 2 * i + q;
-                if s.ocoef[k * s.nt + j] != 0.0 {
+                if orow[j] != 0.0 {
                     let (_, _, _, _, a_p, bb) = s.coeffs(j, k);
                     h.inv[lo + i] = 1.0 / a_p;
                     h.b[lo + i] = bb;
@@ -174,14 +180,15 @@ impl Half {
     }
 }
 
-/// Relaxes one row (`t`, rs slots) from its east/west/north/south neighbour rows and folds
-/// |residual| into `acc`. Row scalars: wz, an, as. Per node: the same operations, in the
-/// same order, as the scalar reference, so the iterates are bit-identical; the residual is
-/// |gs − old|·aP (= |b − A p| before the update; 0 for a node the projection holds at 0
-/// that wants no pressure). Whole chunks of [`LANES`] with per-lane maxima: vector code.
+/// Relaxes whole rows (`t`, a multiple of rs slots) from their east/west/north/south
+/// neighbour runs and folds |residual| into `acc`; `rows[r]` = (wz, an, as) of row r. Per
+/// node: the same operations, in the same order, as the scalar reference, so the iterates
+/// are bit-identical; the residual is |gs − old|·aP (= |b − A p| before the update; 0 for
+/// a node the projection holds at 0 that wants no pressure). Chunks of [`LANES`] with
+/// per-lane maxima: vector code.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn relax_row<const PROJ: bool>(
+fn relax_rows<const PROJ: bool>(
     t: &mut [f64],
     e: &[f64],
     w: &[f64],
@@ -191,77 +198,86 @@ fn relax_row<const PROJ: bool>(
     b: &[f64],
     ap: &[f32],
     h: &Half,
-    (wz, an, as_): (f64, f64, f64),
+    rows: &[[f64; 3]],
     omega: f64,
     acc: &mut [f64; LANES],
 ) {
     let rs = h.ae.len();
-    let (t, e, w, n, s, inv, b, ap) = (&mut t[..rs], &e[..rs], &w[..rs], &n[..rs], &s[..rs], &inv[..rs], &b[..rs], &ap[..rs]);
+    let len = rows.len() * rs;
+    let (t, e, w, n, s, inv, b, ap) = (&mut t[..len], &e[..len], &w[..len], &n[..len], &s[..len], &inv[..len], &b[..len], &ap[..len]);
     let (ce, cw, ct) = (&h.ae[..rs], &h.aw[..rs], &h.t[..rs]);
-    for c in 0..rs / LANES {
-        let r = c * LANES..(c + 1) * LANES;
-        let tt: &mut [f64; LANES] = (&mut t[r.clone()]).try_into().unwrap();
-        let arr = |v: &[f64]| -> [f64; LANES] { v[r.clone()].try_into().unwrap() };
-        let (ee, ww, nn, ss, iv, bb, ce, cw, ct) = (arr(e), arr(w), arr(n), arr(s), arr(inv), arr(b), arr(ce), arr(cw), arr(ct));
-        let aa: [f32; LANES] = ap[r.clone()].try_into().unwrap();
-        for l in 0..LANES {
-            let old = tt[l];
-            let rhs = bb[l] + (wz * ce[l]) * ee[l] + (wz * cw[l]) * ww[l] + (ct[l] * an) * nn[l] + (ct[l] * as_) * ss[l];
-            let gs = rhs * iv[l];
-            let d = gs - old;
-            let mut new = old + omega * d;
-            let mut res = d.abs() * aa[l] as f64;
-            if PROJ {
-                new = if new > 0.0 { new } else { 0.0 };
-                if old <= 0.0 && gs <= 0.0 {
-                    res = 0.0;
+    for (r, &[wz, an, as_]) in rows.iter().enumerate() {
+        for c in 0..rs / LANES {
+            let cr = c * LANES..(c + 1) * LANES;
+            let x = r * rs + c * LANES..r * rs + (c + 1) * LANES;
+            let tt: &mut [f64; LANES] = (&mut t[x.clone()]).try_into().unwrap();
+            let arr = |v: &[f64]| -> [f64; LANES] { v[x.clone()].try_into().unwrap() };
+            let col = |v: &[f64]| -> [f64; LANES] { v[cr.clone()].try_into().unwrap() };
+            let (ee, ww, nn, ss, iv, bb) = (arr(e), arr(w), arr(n), arr(s), arr(inv), arr(b));
+            let (ce, cw, ct) = (col(ce), col(cw), col(ct));
+            let aa: [f32; LANES] = ap[x.clone()].try_into().unwrap();
+            for l in 0..LANES {
+                let old = tt[l];
+                let rhs = bb[l] + (wz * ce[l]) * ee[l] + (wz * cw[l]) * ww[l] + (ct[l] * an) * nn[l] + (ct[l] * as_) * ss[l];
+                let gs = rhs * iv[l];
+                let d = gs - old;
+                let mut new = old + omega * d;
+                let mut res = d.abs() * aa[l] as f64;
+                if PROJ {
+                    new = if new > 0.0 { new } else { 0.0 };
+                    if old <= 0.0 && gs <= 0.0 {
+                        res = 0.0;
+                    }
                 }
+                tt[l] = new;
+                // max ignoring NaN, as f64::max in the reference.
+                acc[l] = if res > acc[l] { res } else { acc[l] };
             }
-            tt[l] = new;
-            // max ignoring NaN, as f64::max in the reference.
-            acc[l] = if res > acc[l] { res } else { acc[l] };
         }
     }
 }
 
-/// One red-black sweep; returns the largest |residual|.
+/// One red-black sweep; returns the largest |residual|. `rows[pos]` = (wz, an, as) of the
+/// row at array position pos.
 #[inline(always)]
-fn sweep<const PROJ: bool>(x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, s: &Stencil, omega: f64) -> f64 {
+fn sweep<const PROJ: bool>(x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, rows: &[[f64; 3]], omega: f64) -> f64 {
     let (rs, m) = (l.rs, l.m);
-    let split = OFF + l.na * rs;
+    // Slot distance between row 2r (block A) and row 2r + 1 (block B).
+    let d = l.na * rs;
     let mut acc = [0.0f64; LANES];
     for color in 0..2 {
         for q in 0..2 {
             // Rows of parity array q in colour `color`: k ≡ color + q (mod 2).
             let par = (color + q) % 2;
+            let pr = l.interior(par);
+            if pr.is_empty() {
+                continue;
+            }
             let hq = &h[q];
             let (x0, x1) = x.split_at_mut(1);
             let (xq, xo) = if q == 0 { (&mut x0[0], &x1[0]) } else { (&mut x1[0], &x0[0]) };
-            for p in l.interior(par) {
-                let k = l.row_of(p);
-                let lo = OFF + p * rs;
-                let hi = lo + rs;
-                let (a, bb) = xq.split_at_mut(split);
-                // (target, N, S): N/S of a block-A row (k = 2r, slot lo) are rows 2r ± 1 at
-                // lo + (na·rs) and lo + (na − 1)·rs; those of a block-B row are at
-                // lo − (na − 1)·rs and lo − na·rs.
-                let (t, nn, ss): (&mut [f64], &[f64], &[f64]) = if par == 0 {
-                    let d = split - OFF;
-                    (&mut a[lo..hi], &bb[lo + d - split..hi + d - split], &bb[lo + d - rs - split..hi + d - rs - split])
-                } else {
-                    let d = split - OFF;
-                    (&mut bb[lo - split..hi - split], &a[lo - d + rs..hi - d + rs], &a[lo - d..hi - d])
-                };
-                // E/W: for q = 0 (j = 2i) the odd nodes i and i − 1 are at the other array's
-                // same slot + 1 and + 0; for q = 1 (j = 2i + 1) the even nodes i + 1 and i at
-                // + 0 and − 1.
-                let (ee, ww) = if q == 0 { (&xo[lo + 1..hi + 1], &xo[lo..hi]) } else { (&xo[lo..hi], &xo[lo - 1..hi - 1]) };
-                relax_row::<PROJ>(t, ee, ww, nn, ss, &hq.inv[lo..hi], &hq.b[lo..hi], &hq.ap[lo..hi], hq, (s.wz[k], s.an[k], s.as_[k]), omega, &mut acc);
-                // Refresh the ghost.
+            let (lo, hi) = (OFF + pr.start * rs, OFF + pr.end * rs);
+            let (a, bb) = xq.split_at_mut(OFF + d);
+            // (target, N, S): N/S of a block-A row (k = 2r) are rows 2r + 1 and 2r − 1, at
+            // + d and + d − rs; those of a block-B row (k = 2r + 1) rows 2r + 2 and 2r, at
+            // − d + rs and − d.
+            let (t, nn, ss): (&mut [f64], &[f64], &[f64]) = if par == 0 {
+                (&mut a[lo..hi], &bb[lo - OFF..hi - OFF], &bb[lo - OFF - rs..hi - OFF - rs])
+            } else {
+                (&mut bb[lo - OFF - d..hi - OFF - d], &a[lo - d + rs..hi - d + rs], &a[lo - d..hi - d])
+            };
+            // E/W: for q = 0 (j = 2i) the odd nodes i and i − 1 are at the other array's
+            // same slot + 1 and + 0; for q = 1 (j = 2i + 1) the even nodes i + 1 and i at
+            // + 0 and − 1.
+            let (ee, ww) = if q == 0 { (&xo[lo + 1..hi + 1], &xo[lo..hi]) } else { (&xo[lo..hi], &xo[lo - 1..hi - 1]) };
+            relax_rows::<PROJ>(t, ee, ww, nn, ss, &hq.inv[lo..hi], &hq.b[lo..hi], &hq.ap[lo..hi], hq, &rows[pr.clone()], omega, &mut acc);
+            // Refresh the ghosts.
+            for p in pr {
+                let r0 = OFF + p * rs;
                 if q == 0 {
-                    xq[lo + m] = xq[lo];
+                    xq[r0 + m] = xq[r0];
                 } else {
-                    xq[lo] = xq[lo + m];
+                    xq[r0] = xq[r0 + m];
                 }
             }
         }
@@ -272,9 +288,10 @@ fn sweep<const PROJ: bool>(x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, s: 
 #[inline(always)]
 fn iterate<const PROJ: bool>(x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, s: &Stencil, omega: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
     let inv_scale = 1.0 / s.b_scale;
+    let rows: Vec<[f64; 3]> = (0..l.nz).map(|p| l.row_of(p)).map(|k| [s.wz[k], s.an[k], s.as_[k]]).collect();
     let mut residual = f64::INFINITY;
     for it in 1..=params.max_iterations {
-        residual = sweep::<PROJ>(x, h, l, s, omega) * inv_scale;
+        residual = sweep::<PROJ>(x, h, l, &rows, omega) * inv_scale;
         if !residual.is_finite() {
             return Err(FilmError::NonFinite(format!("SOR residual {residual} at sweep {it}")));
         }
@@ -285,23 +302,50 @@ fn iterate<const PROJ: bool>(x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, s
     Err(FilmError::NoConvergence { iterations: params.max_iterations, residual, tolerance: params.tolerance })
 }
 
+/// Everything after ω: build the split arrays, iterate, write the field back. Generic so
+/// that the coefficient build is vectorised with the same instruction set as the sweeps.
 #[inline(always)]
-fn iterate_any(x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, s: &Stencil, omega: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
-    if s.cavitation == Cavitation::Reynolds { iterate::<true>(x, h, l, s, omega, params) } else { iterate::<false>(x, h, l, s, omega, params) }
+fn solve_split(s: &Stencil, p: &mut [f64], omega: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
+    let (nt, nz) = (s.nt, s.nz);
+    let l = Layout::new(nt, nz);
+    let h = [Half::new(s, &l, 0), Half::new(s, &l, 1)];
+    let mut x = [vec![0.0; l.len()], vec![0.0; l.len()]];
+    for k in 0..nz {
+        let row = &p[k * nt..(k + 1) * nt];
+        let (x0, x1) = x.split_at_mut(1);
+        let (a, b) = (&mut x0[0][l.slot(0, k, 0)..][..l.m], &mut x1[0][l.slot(1, k, 0)..][..l.m]);
+        for i in 0..l.m {
+            a[i] = row[2 * i];
+            b[i] = row[2 * i + 1];
+        }
+        x[0][l.slot(0, k, l.m)] = x[0][l.slot(0, k, 0)];
+        x[1][l.slot(1, k, 0) - 1] = x[1][l.slot(1, k, l.m - 1)];
+    }
+    let info = if s.cavitation == Cavitation::Reynolds { iterate::<true>(&mut x, &h, &l, s, omega, params) } else { iterate::<false>(&mut x, &h, &l, s, omega, params) };
+    // The field is written back even on failure, as the reference does.
+    for k in 0..nz {
+        let row = &mut p[k * nt..(k + 1) * nt];
+        let (a, b) = (&x[0][l.slot(0, k, 0)..][..l.m], &x[1][l.slot(1, k, 0)..][..l.m]);
+        for i in 0..l.m {
+            row[2 * i] = a[i];
+            row[2 * i + 1] = b[i];
+        }
+    }
+    info
 }
 
 /// The same loop compiled for AVX2 / AVX-512F. No FMA contraction happens (Rust never
 /// fuses a·b + c), so the arithmetic, hence every bit of the result, is the baseline's.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn iterate_avx2(x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, s: &Stencil, omega: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
-    iterate_any(x, h, l, s, omega, params)
+fn solve_avx2(s: &Stencil, p: &mut [f64], omega: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
+    solve_split(s, p, omega, params)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn iterate_avx512(x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, s: &Stencil, omega: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
-    iterate_any(x, h, l, s, omega, params)
+fn solve_avx512(s: &Stencil, p: &mut [f64], omega: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
+    solve_split(s, p, omega, params)
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -340,34 +384,15 @@ pub fn sor_solve(s: &Stencil, p: &mut [f64], params: &SolverParams) -> Result<So
         p.iter_mut().for_each(|v| *v = 0.0);
         return Ok(SorInfo { iterations: 0, residual: 0.0, omega });
     }
-    let l = Layout::new(nt, nz);
-    let h = [Half::new(s, &l, 0), Half::new(s, &l, 1)];
-    let mut x = [vec![0.0; l.len()], vec![0.0; l.len()]];
-    for k in 0..nz {
-        for i in 0..l.m {
-            x[0][l.slot(0, k, i)] = p[k * nt + 2 * i];
-            x[1][l.slot(1, k, i)] = p[k * nt + 2 * i + 1];
-        }
-        x[0][l.slot(0, k, l.m)] = x[0][l.slot(0, k, 0)];
-        x[1][l.slot(1, k, 0) - 1] = x[1][l.slot(1, k, l.m - 1)];
-    }
     #[cfg(target_arch = "x86_64")]
-    let info = match isa() {
+    match isa() {
         // SAFETY: the features were detected at run time.
-        Isa::Avx512 => unsafe { iterate_avx512(&mut x, &h, &l, s, omega, params) },
-        Isa::Avx2 => unsafe { iterate_avx2(&mut x, &h, &l, s, omega, params) },
-        Isa::Base => iterate_any(&mut x, &h, &l, s, omega, params),
-    };
-    #[cfg(not(target_arch = "x86_64"))]
-    let info = iterate_any(&mut x, &h, &l, s, omega, params);
-    // The field is written back even on failure, as the reference does.
-    for k in 0..nz {
-        for i in 0..l.m {
-            p[k * nt + 2 * i] = x[0][l.slot(0, k, i)];
-            p[k * nt + 2 * i + 1] = x[1][l.slot(1, k, i)];
-        }
+        Isa::Avx512 => unsafe { solve_avx512(s, p, omega, params) },
+        Isa::Avx2 => unsafe { solve_avx2(s, p, omega, params) },
+        Isa::Base => solve_split(s, p, omega, params),
     }
-    info
+    #[cfg(not(target_arch = "x86_64"))]
+    solve_split(s, p, omega, params)
 }
 
 /// The previous scalar implementation (natural layout, packed per-node coefficients),
