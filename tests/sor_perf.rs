@@ -189,3 +189,30 @@ fn setup_loop() {
         let _ = std::hint::black_box(sor_solve(&st, &mut p, &one));
     }
 }
+
+/// The proptest case of `tests/film.rs` that failed once (LU vs SOR fx 2e-6 apart):
+/// both SOR implementations, same iterates; and how far each is from LU.
+#[test]
+#[ignore]
+fn proptest_case_ld092_eps0() {
+    let (ld, eps, psi, vr, angle, p_mpa) = (0.9209092263058978f64, 0.0f64, 0.0f64, 0.6801791023263517f64, 168.87451154138114f64, 9.674670804939003f64);
+    let mut bearing = unit_bearing(ld);
+    bearing.orifices.push(Orifice { angle_deg: angle, z_m: 0.5 * bearing.width_m, diameter_m: 2e-3, length_m: 20e-3, channel: 0 });
+    let c = bearing.clearance_m;
+    let omega = 2.0 * PI * 25.0;
+    let s = JournalState { x_m: eps * c * psi.cos(), y_m: eps * c * psi.sin(), vx_m_s: vr * 0.1 * c * omega, vy_m_s: -vr * 0.05 * c * omega, omega_rad_s: omega };
+    let opts = FilmOptions::default();
+    let spec = GridSpec { n_theta: 60, n_z: 15 };
+    let tight = SolverParams { tolerance: 1e-11, max_iterations: 100_000, omega: None };
+    let g = Grid::new(&bearing, spec).unwrap();
+    let (it, p) = same(&bearing, spec, &opts, &s, &[p_mpa * 1e6], &vec![0.0; g.len()], &tight);
+    let st = Stencil::assemble(&bearing, &g, &opts, &s, &[p_mpa * 1e6]).unwrap();
+    println!("SOR: {it} sweeps, relative residual {:e}", st.relative_residual(&p));
+    let mut lu = make_backend(SolverKind::Lu, SolverParams::default()).unwrap();
+    let mut sor = make_backend(SolverKind::Sor, tight).unwrap();
+    let a = lu.solve_batch(&[FilmProblem { slot: 0, bearing: &bearing, grid: &g, options: &opts, state: s, p_inj_pa: &[p_mpa * 1e6] }]).pop().unwrap().unwrap();
+    let b = sor.solve_batch(&[FilmProblem { slot: 0, bearing: &bearing, grid: &g, options: &opts, state: s, p_inj_pa: &[p_mpa * 1e6] }]).pop().unwrap().unwrap();
+    let plu = lu.pressure_field(0).unwrap();
+    println!("LU relative residual (clipped field) n/a; fx LU {} SOR {} (rel {:e}); F {}", a.force_x_n, b.force_x_n, (a.force_x_n - b.force_x_n) / a.force_n(), a.force_n());
+    let _ = plu;
+}

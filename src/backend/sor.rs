@@ -107,17 +107,51 @@ impl Layout {
     }
 }
 
+/// A zeroed buffer aligned to 64 bytes (a cache line, one AVX-512 register): rows start
+/// on a line (the row stride is a multiple of 8), so the chunk loads of the target, N/S and
+/// coefficient streams never straddle two lines.
+#[derive(Debug, Clone)]
+struct AVec<T: bytemuck::Pod> {
+    lines: Vec<Line>,
+    len: usize,
+    _t: std::marker::PhantomData<T>,
+}
+
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C, align(64))]
+struct Line([u8; 64]);
+
+impl<T: bytemuck::Pod> AVec<T> {
+    fn zeros(len: usize) -> Self {
+        let lines = (len * std::mem::size_of::<T>()).div_ceil(64);
+        AVec { lines: vec![Line([0; 64]); lines], len, _t: std::marker::PhantomData }
+    }
+}
+
+impl<T: bytemuck::Pod> std::ops::Deref for AVec<T> {
+    type Target = [T];
+    fn deref(&self) -> &[T] {
+        &bytemuck::cast_slice(&self.lines)[..self.len]
+    }
+}
+
+impl<T: bytemuck::Pod> std::ops::DerefMut for AVec<T> {
+    fn deref_mut(&mut self) -> &mut [T] {
+        &mut bytemuck::cast_slice_mut(&mut self.lines)[..self.len]
+    }
+}
+
 /// Coefficients of one parity array. The stencil is separable except for the diagonal and
 /// the orifice terms (see `reynolds`): aE·open = wz_k · (ae_j·open_j), aW likewise,
 /// aN = (wθ_j H³_j) · an_k, aS = (wθ_j H³_j) · as_k — the same products as
 /// [`Stencil::coeffs`], so bit for bit the same values — so only 1/aP, b (f64) and aP (f32,
 /// for the residual only) are stored per node: 20 bytes instead of 56, and the working set
 /// of a 90×21 grid fits the L1 cache.
-#[derive(Debug, Default, Clone)]
+#[derive(Debug, Clone)]
 struct Half {
-    inv: Vec<f64>,
-    b: Vec<f64>,
-    ap: Vec<f32>,
+    inv: AVec<f64>,
+    b: AVec<f64>,
+    ap: AVec<f32>,
     /// Per slot of a row (rs long, 0 at ghost and pads): ae·open, aw·open, wθ·H³.
     ae: Vec<f64>,
     aw: Vec<f64>,
@@ -132,9 +166,9 @@ impl Half {
     fn new(s: &Stencil, l: &Layout, q: usize) -> Half {
         let (n, rs, m) = (l.len(), l.rs, l.m);
         let mut h = Half {
-            inv: vec![0.0; n],
-            b: vec![0.0; n],
-            ap: vec![0.0; n],
+            inv: AVec::zeros(n),
+            b: AVec::zeros(n),
+            ap: AVec::zeros(n),
             ae: vec![0.0; rs],
             aw: vec![0.0; rs],
             t: vec![0.0; rs],
@@ -240,7 +274,7 @@ fn relax_rows<const PROJ: bool>(
 /// One red-black sweep; returns the largest |residual|. `rows[pos]` = (wz, an, as) of the
 /// row at array position pos.
 #[inline(always)]
-fn sweep<const PROJ: bool>(x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, rows: &[[f64; 3]], omega: f64) -> f64 {
+fn sweep<const PROJ: bool>(x: &mut [AVec<f64>; 2], h: &[Half; 2], l: &Layout, rows: &[[f64; 3]], omega: f64) -> f64 {
     let (rs, m) = (l.rs, l.m);
     // Slot distance between row 2r (block A) and row 2r + 1 (block B).
     let d = l.na * rs;
@@ -286,7 +320,7 @@ fn sweep<const PROJ: bool>(x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, row
 }
 
 #[inline(always)]
-fn iterate<const PROJ: bool>(x: &mut [Vec<f64>; 2], h: &[Half; 2], l: &Layout, s: &Stencil, omega: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
+fn iterate<const PROJ: bool>(x: &mut [AVec<f64>; 2], h: &[Half; 2], l: &Layout, s: &Stencil, omega: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
     let inv_scale = 1.0 / s.b_scale;
     let rows: Vec<[f64; 3]> = (0..l.nz).map(|p| l.row_of(p)).map(|k| [s.wz[k], s.an[k], s.as_[k]]).collect();
     let mut residual = f64::INFINITY;
@@ -309,7 +343,7 @@ fn solve_split(s: &Stencil, p: &mut [f64], omega: f64, params: &SolverParams) ->
     let (nt, nz) = (s.nt, s.nz);
     let l = Layout::new(nt, nz);
     let h = [Half::new(s, &l, 0), Half::new(s, &l, 1)];
-    let mut x = [vec![0.0; l.len()], vec![0.0; l.len()]];
+    let mut x = [AVec::zeros(l.len()), AVec::zeros(l.len())];
     for k in 0..nz {
         let row = &p[k * nt..(k + 1) * nt];
         let (x0, x1) = x.split_at_mut(1);
