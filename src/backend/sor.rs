@@ -14,6 +14,16 @@
 //! Convergence: the residual of each node is computed as it is updated (for the red
 //! half it is exact, for the black half it already sees the new red values), so the
 //! stopping test costs nothing extra; the solve stops when ‖r‖∞/‖b‖∞ < tolerance.
+//!
+//! Layout (see [`Layout`]): the field and the coefficients are split by colour into
+//! contiguous, 64-byte aligned rows with a ghost slot for the periodic wrap, so a colour's
+//! update is a loop of whole 8-lane chunks that the compiler vectorises (compiled for
+//! AVX-512F / AVX2 where the CPU has them; no FMA contraction, so every ISA gives the same
+//! bits). Only 1/aP, b and aP (f32, for the residual) are stored per node; the separable
+//! aE, aW, aN, aS are rebuilt from per-row and per-column factors with the very products of
+//! `Stencil::coeffs`. Each node sees exactly the operations of the scalar natural-order
+//! implementation ([`sor_solve_reference`]): the iterates are bit-identical to it (tests/
+//! sor_perf.rs); only the residual differs, by the f32 rounding of aP (~1e-7 relative).
 
 use super::{FilmBackend, FilmProblem, Fields, SolverParams};
 use crate::cavitation::Cavitation;
@@ -88,7 +98,7 @@ impl Layout {
         OFF + self.nz * self.rs + LANES
     }
     fn pos(&self, k: usize) -> usize {
-        if k % 2 == 0 { k / 2 } else { self.na + k / 2 }
+        if k.is_multiple_of(2) { k / 2 } else { self.na + k / 2 }
     }
     fn row_of(&self, pos: usize) -> usize {
         if pos < self.na { 2 * pos } else { 2 * (pos - self.na) + 1 }
@@ -301,14 +311,13 @@ fn sweep<const PROJ: bool>(x: &mut [AVec<f64>; 2], h: &[Half; 2], l: &Layout, ro
     let d = l.na * rs;
     let mut acc = [0.0f64; LANES];
     for color in 0..2 {
-        for q in 0..2 {
+        for (q, hq) in h.iter().enumerate() {
             // Rows of parity array q in colour `color`: k ≡ color + q (mod 2).
             let par = (color + q) % 2;
             let pr = l.interior(par);
             if pr.is_empty() {
                 continue;
             }
-            let hq = &h[q];
             let (x0, x1) = x.split_at_mut(1);
             let (xq, xo) = if q == 0 { (&mut x0[0], &x1[0]) } else { (&mut x1[0], &x0[0]) };
             let (lo, hi) = (OFF + pr.start * rs, OFF + pr.end * rs);
