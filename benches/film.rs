@@ -6,6 +6,7 @@ use oilfilm::backend::sor::{sor_solve, sor_solve_reference};
 use oilfilm::reynolds::Stencil;
 use oilfilm::statics::unit_bearing;
 use oilfilm::*;
+use rayon::prelude::*;
 use std::time::Duration;
 
 fn single(c: &mut Criterion) {
@@ -76,8 +77,33 @@ fn batch(c: &mut Criterion) {
             sor.solve_batch(&batch)
         })
     });
+    // The bare solves of the same batch (assemble + SOR from each slot's warm field, rayon
+    // over grids, no integration), new vs previous scalar SOR, for a ratio within one run.
+    let fields: Vec<Vec<f64>> = (0..n)
+        .map(|i| {
+            let s = JournalState::at_eccentricity(b.clearance_m, 0.3 + 0.0004 * (i % 1000) as f64, 1.0, 314.0);
+            let mut p = vec![0.0; g.len()];
+            sor_solve(&Stencil::assemble(&b, &g, &o, &s, &[]).unwrap(), &mut p, &SolverParams::default()).unwrap();
+            p
+        })
+        .collect();
+    for (name, f) in [("solve_only_warm", sor_solve as Solver), ("solve_only_warm_scalar_ref", sor_solve_reference as Solver)] {
+        let mut fields = fields.clone();
+        let mut step = 0usize;
+        grp.bench_function(name, |bench| {
+            bench.iter(|| {
+                step += 1;
+                fields.par_iter_mut().enumerate().for_each(|(i, p)| {
+                    let s = JournalState::at_eccentricity(b.clearance_m, 0.3 + 0.0004 * (i % 1000) as f64 + 1e-4 * (step % 2) as f64, 1.0, 314.0);
+                    f(&Stencil::assemble(&b, &g, &o, &s, &[]).unwrap(), p, &SolverParams::default()).unwrap();
+                })
+            })
+        });
+    }
     grp.finish();
 }
+
+type Solver = fn(&Stencil, &mut [f64], &SolverParams) -> Result<oilfilm::backend::sor::SorInfo, FilmError>;
 
 criterion_group!(benches, single, batch);
 criterion_main!(benches);
