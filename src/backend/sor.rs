@@ -14,6 +14,16 @@
 //! Convergence: the residual of each node is computed as it is updated (for the red
 //! half it is exact, for the black half it already sees the new red values), so the
 //! stopping test costs nothing extra; the solve stops when ‖r‖∞/‖b‖∞ < tolerance.
+//!
+//! Layout (see [`Layout`]): the field and the coefficients are split by colour into
+//! contiguous, 64-byte aligned rows with a ghost slot for the periodic wrap, so a colour's
+//! update is a loop of whole 8-lane chunks that the compiler vectorises (compiled for
+//! AVX-512F / AVX2 where the CPU has them; no FMA contraction, so every ISA gives the same
+//! bits). Only 1/aP, b and aP (f32, for the residual) are stored per node; the separable
+//! aE, aW, aN, aS are rebuilt from per-row and per-column factors with the very products of
+//! `Stencil::coeffs`. Each node sees exactly the operations of the scalar natural-order
+//! implementation ([`sor_solve_reference`]): the iterates are bit-identical to it (tests/
+//! sor_perf.rs); only the residual differs, by the f32 rounding of aP (~1e-7 relative).
 
 use super::{FilmBackend, FilmProblem, Fields, SolverParams};
 use crate::cavitation::Cavitation;
@@ -49,8 +59,411 @@ pub fn auto_omega(s: &Stencil) -> f64 {
     }
 }
 
-/// Solves `s` in place on the full-grid field `p` (edges are kept at 0).
+/// Storage of the colour-split field and coefficients.
+///
+/// The unknowns are split by the parity q of j (j = 2i + q) into two arrays, and within
+/// each array the even rows k come first (block A), then the odd rows (block B). Each row
+/// holds m = Nθ/2 nodes and one ghost slot for the periodic wrap, padded to a multiple of
+/// 8 slots: node (2i + q, k) lives at slot `OFF + pos(k)·rs + i + q`; the ghost of a q = 0
+/// row (a copy of its node 0) follows its last node, that of a q = 1 row (a copy of its
+/// node m−1) precedes its first.
+///
+/// Colour c is {q = 0, k ≡ c} ∪ {q = 1, k ≡ c + 1} (mod 2): two whole blocks. Every
+/// neighbour is at a constant offset — N/S in the other block of the same array, E/W in the
+/// same row of the other array, the wrap-around one read from the ghost — so a row's update
+/// is a contiguous loop of whole 8-lane chunks. Ghost and pad slots carry zero coefficients
+/// (harmless updates, zero residual); ghosts are refreshed after each block.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    m: usize,
+    /// Row stride: m + 1 rounded up to a multiple of [`LANES`].
+    rs: usize,
+    nz: usize,
+    /// Rows in block A (even k).
+    na: usize,
+}
+
+/// Vector lanes of a chunk (8 × f64 = one AVX-512 register, two AVX2 ones).
+const LANES: usize = 8;
+/// Leading slack of every array, so that reads at slot −1 of the first row stay inside.
+const OFF: usize = LANES;
+
+impl Layout {
+    fn new(nt: usize, nz: usize) -> Layout {
+        let m = nt / 2;
+        Layout { m, rs: (m + 1).div_ceil(LANES) * LANES, nz, na: nz.div_ceil(2) }
+    }
+    /// Array length: slack, rows, trailing slack (reads at slot rs of the last row).
+    fn len(&self) -> usize {
+        OFF + self.nz * self.rs + LANES
+    }
+    fn pos(&self, k: usize) -> usize {
+        if k.is_multiple_of(2) { k / 2 } else { self.na + k / 2 }
+    }
+    fn row_of(&self, pos: usize) -> usize {
+        if pos < self.na { 2 * pos } else { 2 * (pos - self.na) + 1 }
+    }
+    fn slot(&self, q: usize, k: usize, i: usize) -> usize {
+        OFF + self.pos(k) * self.rs + i + q
+    }
+    /// Positions (rows of the array) of the interior rows k ≡ par (mod 2).
+    fn interior(&self, par: usize) -> std::ops::Range<usize> {
+        let first = if par == 0 { 2 } else { 1 };
+        let last = if (self.nz - 2) % 2 == par { self.nz - 2 } else { self.nz - 3 };
+        if last < first {
+            return 0..0;
+        }
+        self.pos(first)..self.pos(last) + 1
+    }
+}
+
+/// A zeroed buffer aligned to 64 bytes (a cache line, one AVX-512 register): rows start
+/// on a line (the row stride is a multiple of 8), so the chunk loads of the target, N/S and
+/// coefficient streams never straddle two lines.
+#[derive(Debug, Clone)]
+struct AVec<T: bytemuck::Pod> {
+    lines: Vec<Line>,
+    len: usize,
+    _t: std::marker::PhantomData<T>,
+}
+
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C, align(64))]
+struct Line([u8; 64]);
+
+thread_local! {
+    /// Buffers of finished solves, reused by the next solve on the same thread (saves the
+    /// allocator ~2 µs a solve; every buffer is zeroed before reuse).
+    static POOL: std::cell::RefCell<Vec<Vec<Line>>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+impl<T: bytemuck::Pod> AVec<T> {
+    fn zeros(len: usize) -> Self {
+        let n = (len * std::mem::size_of::<T>()).div_ceil(64);
+        let mut lines = POOL.try_with(|p| p.borrow_mut().pop()).ok().flatten().unwrap_or_default();
+        lines.clear();
+        lines.resize(n, Line([0; 64]));
+        AVec { lines, len, _t: std::marker::PhantomData }
+    }
+}
+
+impl<T: bytemuck::Pod> Drop for AVec<T> {
+    fn drop(&mut self) {
+        let lines = std::mem::take(&mut self.lines);
+        let _ = POOL.try_with(|p| {
+            let mut p = p.borrow_mut();
+            if p.len() < 8 {
+                p.push(lines);
+            }
+        });
+    }
+}
+
+impl<T: bytemuck::Pod> std::ops::Deref for AVec<T> {
+    type Target = [T];
+    fn deref(&self) -> &[T] {
+        &bytemuck::cast_slice(&self.lines)[..self.len]
+    }
+}
+
+impl<T: bytemuck::Pod> std::ops::DerefMut for AVec<T> {
+    fn deref_mut(&mut self) -> &mut [T] {
+        &mut bytemuck::cast_slice_mut(&mut self.lines)[..self.len]
+    }
+}
+
+/// Coefficients of one parity array. The stencil is separable except for the diagonal and
+/// the orifice terms (see `reynolds`): aE·open = wz_k · (ae_j·open_j), aW likewise,
+/// aN = (wθ_j H³_j) · an_k, aS = (wθ_j H³_j) · as_k — the same products as
+/// [`Stencil::coeffs`], so bit for bit the same values — so only 1/aP, b (f64) and aP (f32,
+/// for the residual only) are stored per node: 20 bytes instead of 56, and the working set
+/// of a 90×21 grid fits the L1 cache.
+#[derive(Debug, Clone)]
+struct Half {
+    inv: AVec<f64>,
+    b: AVec<f64>,
+    ap: AVec<f32>,
+    /// Per slot of a row (rs long, 0 at ghost and pads): ae·open, aw·open, wθ·H³.
+    ae: Vec<f64>,
+    aw: Vec<f64>,
+    t: Vec<f64>,
+}
+
+impl Half {
+    /// Builds the arrays with the operations of [`Stencil::coeffs`] (so the same bits): a
+    /// vectorisable pass for the nodes without an orifice term (aO = 0, b = 0·0 − wz·src),
+    /// then `coeffs` itself for the few orifice nodes.
+    #[inline(always)]
+    fn new(s: &Stencil, l: &Layout, q: usize) -> Half {
+        let (n, rs, m) = (l.len(), l.rs, l.m);
+        let mut h = Half {
+            inv: AVec::zeros(n),
+            b: AVec::zeros(n),
+            ap: AVec::zeros(n),
+            ae: vec![0.0; rs],
+            aw: vec![0.0; rs],
+            t: vec![0.0; rs],
+        };
+        // Raw per-slot column data of this parity (slot i + q holds j = 2i + q).
+        let (mut cae, mut caw, mut csrc) = (vec![0.0; rs], vec![0.0; rs], vec![0.0; rs]);
+        for i in 0..m {
+            let j = 2 * i + q;
+            cae[i + q] = s.ae[j];
+            caw[i + q] = s.aw[j];
+            csrc[i + q] = s.src[j];
+            h.ae[i + q] = s.ae[j] * s.east_open[j];
+            h.aw[i + q] = s.aw[j] * s.west_open[j];
+            h.t[i + q] = s.wth[j] * s.h3[j];
+        }
+        let (cae, caw, csrc, ct) = (&cae[q..m + q], &caw[q..m + q], &csrc[q..m + q], &h.t[q..m + q]);
+        for k in 1..s.nz - 1 {
+            let (wz, an, as_) = (s.wz[k], s.an[k], s.as_[k]);
+            let lo = l.slot(q, k, 0);
+            let (inv, b, ap) = (&mut h.inv[lo..lo + m], &mut h.b[lo..lo + m], &mut h.ap[lo..lo + m]);
+            for x in 0..m {
+                let a_p = wz * cae[x] + wz * caw[x] + ct[x] * an + ct[x] * as_ + 0.0;
+                inv[x] = 1.0 / a_p;
+                b[x] = 0.0 * 0.0 - wz * csrc[x];
+                ap[x] = a_p as f32;
+            }
+            // Orifice nodes (rare; most rows have none).
+            let orow = &s.ocoef[k * s.nt..(k + 1) * s.nt];
+            if !orow.iter().fold(false, |a, &v| a | (v != 0.0)) {
+                continue;
+            }
+            for i in 0..m {
+                let j = 2 * i + q;
+                if orow[j] != 0.0 {
+                    let (_, _, _, _, a_p, bb) = s.coeffs(j, k);
+                    h.inv[lo + i] = 1.0 / a_p;
+                    h.b[lo + i] = bb;
+                    h.ap[lo + i] = a_p as f32;
+                }
+            }
+        }
+        h
+    }
+}
+
+/// Relaxes whole rows (`t`, a multiple of rs slots) from their east/west/north/south
+/// neighbour runs and folds |residual| into `acc`; `rows[r]` = (wz, an, as) of row r. Per
+/// node: the same operations, in the same order, as the scalar reference, so the iterates
+/// are bit-identical; the residual is |gs − old|·aP (= |b − A p| before the update; 0 for
+/// a node the projection holds at 0 that wants no pressure). Chunks of [`LANES`] with
+/// per-lane maxima: vector code.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn relax_rows<const PROJ: bool>(
+    t: &mut [f64],
+    e: &[f64],
+    w: &[f64],
+    n: &[f64],
+    s: &[f64],
+    inv: &[f64],
+    b: &[f64],
+    ap: &[f32],
+    h: &Half,
+    rows: &[[f64; 3]],
+    omega: f64,
+    acc: &mut [f64; LANES],
+) {
+    let rs = h.ae.len();
+    let len = rows.len() * rs;
+    let (t, e, w, n, s, inv, b, ap) = (&mut t[..len], &e[..len], &w[..len], &n[..len], &s[..len], &inv[..len], &b[..len], &ap[..len]);
+    let (ce, cw, ct) = (&h.ae[..rs], &h.aw[..rs], &h.t[..rs]);
+    for (r, &[wz, an, as_]) in rows.iter().enumerate() {
+        for c in 0..rs / LANES {
+            let cr = c * LANES..(c + 1) * LANES;
+            let x = r * rs + c * LANES..r * rs + (c + 1) * LANES;
+            let tt: &mut [f64; LANES] = (&mut t[x.clone()]).try_into().unwrap();
+            let arr = |v: &[f64]| -> [f64; LANES] { v[x.clone()].try_into().unwrap() };
+            let col = |v: &[f64]| -> [f64; LANES] { v[cr.clone()].try_into().unwrap() };
+            let (ee, ww, nn, ss, iv, bb) = (arr(e), arr(w), arr(n), arr(s), arr(inv), arr(b));
+            let (ce, cw, ct) = (col(ce), col(cw), col(ct));
+            let aa: [f32; LANES] = ap[x.clone()].try_into().unwrap();
+            for l in 0..LANES {
+                let old = tt[l];
+                let rhs = bb[l] + (wz * ce[l]) * ee[l] + (wz * cw[l]) * ww[l] + (ct[l] * an) * nn[l] + (ct[l] * as_) * ss[l];
+                let gs = rhs * iv[l];
+                let d = gs - old;
+                let mut new = old + omega * d;
+                let mut res = d.abs() * aa[l] as f64;
+                if PROJ {
+                    new = if new > 0.0 { new } else { 0.0 };
+                    if old <= 0.0 && gs <= 0.0 {
+                        res = 0.0;
+                    }
+                }
+                tt[l] = new;
+                // max ignoring NaN, as f64::max in the reference.
+                acc[l] = if res > acc[l] { res } else { acc[l] };
+            }
+        }
+    }
+}
+
+/// One red-black sweep; returns the largest |residual|. `rows[pos]` = (wz, an, as) of the
+/// row at array position pos.
+#[inline(always)]
+fn sweep<const PROJ: bool>(x: &mut [AVec<f64>; 2], h: &[Half; 2], l: &Layout, rows: &[[f64; 3]], omega: f64) -> f64 {
+    let (rs, m) = (l.rs, l.m);
+    // Slot distance between row 2r (block A) and row 2r + 1 (block B).
+    let d = l.na * rs;
+    let mut acc = [0.0f64; LANES];
+    for color in 0..2 {
+        for (q, hq) in h.iter().enumerate() {
+            // Rows of parity array q in colour `color`: k ≡ color + q (mod 2).
+            let par = (color + q) % 2;
+            let pr = l.interior(par);
+            if pr.is_empty() {
+                continue;
+            }
+            let (x0, x1) = x.split_at_mut(1);
+            let (xq, xo) = if q == 0 { (&mut x0[0], &x1[0]) } else { (&mut x1[0], &x0[0]) };
+            let (lo, hi) = (OFF + pr.start * rs, OFF + pr.end * rs);
+            let (a, bb) = xq.split_at_mut(OFF + d);
+            // (target, N, S): N/S of a block-A row (k = 2r) are rows 2r + 1 and 2r − 1, at
+            // + d and + d − rs; those of a block-B row (k = 2r + 1) rows 2r + 2 and 2r, at
+            // − d + rs and − d.
+            let (t, nn, ss): (&mut [f64], &[f64], &[f64]) = if par == 0 {
+                (&mut a[lo..hi], &bb[lo - OFF..hi - OFF], &bb[lo - OFF - rs..hi - OFF - rs])
+            } else {
+                (&mut bb[lo - OFF - d..hi - OFF - d], &a[lo - d + rs..hi - d + rs], &a[lo - d..hi - d])
+            };
+            // E/W: for q = 0 (j = 2i) the odd nodes i and i − 1 are at the other array's
+            // same slot + 1 and + 0; for q = 1 (j = 2i + 1) the even nodes i + 1 and i at
+            // + 0 and − 1.
+            let (ee, ww) = if q == 0 { (&xo[lo + 1..hi + 1], &xo[lo..hi]) } else { (&xo[lo..hi], &xo[lo - 1..hi - 1]) };
+            relax_rows::<PROJ>(t, ee, ww, nn, ss, &hq.inv[lo..hi], &hq.b[lo..hi], &hq.ap[lo..hi], hq, &rows[pr.clone()], omega, &mut acc);
+            // Refresh the ghosts.
+            for p in pr {
+                let r0 = OFF + p * rs;
+                if q == 0 {
+                    xq[r0 + m] = xq[r0];
+                } else {
+                    xq[r0] = xq[r0 + m];
+                }
+            }
+        }
+    }
+    acc.iter().fold(0.0, |a: f64, &v| if v > a { v } else { a })
+}
+
+#[inline(always)]
+fn iterate<const PROJ: bool>(x: &mut [AVec<f64>; 2], h: &[Half; 2], l: &Layout, s: &Stencil, omega: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
+    let inv_scale = 1.0 / s.b_scale;
+    let rows: Vec<[f64; 3]> = (0..l.nz).map(|p| l.row_of(p)).map(|k| [s.wz[k], s.an[k], s.as_[k]]).collect();
+    let mut residual = f64::INFINITY;
+    for it in 1..=params.max_iterations {
+        residual = sweep::<PROJ>(x, h, l, &rows, omega) * inv_scale;
+        if !residual.is_finite() {
+            return Err(FilmError::NonFinite(format!("SOR residual {residual} at sweep {it}")));
+        }
+        if residual < params.tolerance {
+            return Ok(SorInfo { iterations: it, residual, omega });
+        }
+    }
+    Err(FilmError::NoConvergence { iterations: params.max_iterations, residual, tolerance: params.tolerance })
+}
+
+/// Everything after ω: build the split arrays, iterate, write the field back. Generic so
+/// that the coefficient build is vectorised with the same instruction set as the sweeps.
+#[inline(always)]
+fn solve_split(s: &Stencil, p: &mut [f64], omega: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
+    let (nt, nz) = (s.nt, s.nz);
+    let l = Layout::new(nt, nz);
+    let h = [Half::new(s, &l, 0), Half::new(s, &l, 1)];
+    let mut x = [AVec::zeros(l.len()), AVec::zeros(l.len())];
+    for k in 0..nz {
+        let row = &p[k * nt..(k + 1) * nt];
+        let (x0, x1) = x.split_at_mut(1);
+        let (a, b) = (&mut x0[0][l.slot(0, k, 0)..][..l.m], &mut x1[0][l.slot(1, k, 0)..][..l.m]);
+        for i in 0..l.m {
+            a[i] = row[2 * i];
+            b[i] = row[2 * i + 1];
+        }
+        x[0][l.slot(0, k, l.m)] = x[0][l.slot(0, k, 0)];
+        x[1][l.slot(1, k, 0) - 1] = x[1][l.slot(1, k, l.m - 1)];
+    }
+    let info = if s.cavitation == Cavitation::Reynolds { iterate::<true>(&mut x, &h, &l, s, omega, params) } else { iterate::<false>(&mut x, &h, &l, s, omega, params) };
+    // The field is written back even on failure, as the reference does.
+    for k in 0..nz {
+        let row = &mut p[k * nt..(k + 1) * nt];
+        let (a, b) = (&x[0][l.slot(0, k, 0)..][..l.m], &x[1][l.slot(1, k, 0)..][..l.m]);
+        for i in 0..l.m {
+            row[2 * i] = a[i];
+            row[2 * i + 1] = b[i];
+        }
+    }
+    info
+}
+
+/// The same loop compiled for AVX2 / AVX-512F. No FMA contraction happens (Rust never
+/// fuses a·b + c), so the arithmetic, hence every bit of the result, is the baseline's.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn solve_avx2(s: &Stencil, p: &mut [f64], omega: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
+    solve_split(s, p, omega, params)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn solve_avx512(s: &Stencil, p: &mut [f64], omega: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
+    solve_split(s, p, omega, params)
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Isa {
+    Base,
+    Avx2,
+    Avx512,
+}
+
+/// Widest vector unit of this CPU; `OILFILM_SOR_ISA=base|avx2` caps it (for benches).
+/// All three give bit-identical results.
+fn isa() -> Isa {
+    static ISA: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
+    *ISA.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let cap = std::env::var("OILFILM_SOR_ISA").unwrap_or_default();
+            if cap != "base" && cap != "avx2" && is_x86_feature_detected!("avx512f") {
+                return Isa::Avx512;
+            }
+            if cap != "base" && is_x86_feature_detected!("avx2") {
+                return Isa::Avx2;
+            }
+        }
+        Isa::Base
+    })
+}
+
+/// Solves `s` in place on the full-grid field `p` (edges are kept as they are, 0).
 pub fn sor_solve(s: &Stencil, p: &mut [f64], params: &SolverParams) -> Result<SorInfo, FilmError> {
+    let (nt, nz) = (s.nt, s.nz);
+    debug_assert_eq!(p.len(), nt * nz);
+    assert!(nt % 2 == 0 && nt >= 4 && nz >= 3, "red-black SOR needs an even Nθ ≥ 4 and Nz ≥ 3");
+    let omega = params.omega.unwrap_or_else(|| auto_omega(s));
+    if s.b_scale == 0.0 {
+        p.iter_mut().for_each(|v| *v = 0.0);
+        return Ok(SorInfo { iterations: 0, residual: 0.0, omega });
+    }
+    #[cfg(target_arch = "x86_64")]
+    match isa() {
+        // SAFETY: the features were detected at run time.
+        Isa::Avx512 => unsafe { solve_avx512(s, p, omega, params) },
+        Isa::Avx2 => unsafe { solve_avx2(s, p, omega, params) },
+        Isa::Base => solve_split(s, p, omega, params),
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    solve_split(s, p, omega, params)
+}
+
+/// The previous scalar implementation (natural layout, packed per-node coefficients),
+/// kept as the oracle that [`sor_solve`] is checked against (identical iterates) and as the
+/// bench baseline.
+#[doc(hidden)]
+pub fn sor_solve_reference(s: &Stencil, p: &mut [f64], params: &SolverParams) -> Result<SorInfo, FilmError> {
     let (nt, nz) = (s.nt, s.nz);
     debug_assert_eq!(p.len(), nt * nz);
     let omega = params.omega.unwrap_or_else(|| auto_omega(s));
