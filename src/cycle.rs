@@ -153,14 +153,15 @@ impl CycleResult {
     }
 }
 
-/// The film as the integrator sees it: a force for a journal state.
+/// The film as the integrator sees it: a force for a journal state at a mechanism crank
+/// angle θ (deg, TDC at 0, unwrapped) — the angle lets injection rules set the pressures.
 pub trait FilmForce {
-    fn solve(&mut self, state: &JournalState) -> Result<FilmResult, FilmError>;
+    fn solve(&mut self, crank_deg: f64, state: &JournalState) -> Result<FilmResult, FilmError>;
 }
 
-impl<F: FnMut(&JournalState) -> Result<FilmResult, FilmError>> FilmForce for F {
-    fn solve(&mut self, state: &JournalState) -> Result<FilmResult, FilmError> {
-        self(state)
+impl<F: FnMut(f64, &JournalState) -> Result<FilmResult, FilmError>> FilmForce for F {
+    fn solve(&mut self, crank_deg: f64, state: &JournalState) -> Result<FilmResult, FilmError> {
+        self(crank_deg, state)
     }
 }
 
@@ -188,7 +189,7 @@ pub fn run_cycle(
     let mut accel = |deg: f64, q: [f64; 2], v: [f64; 2], solves: &mut usize| -> Result<([f64; 2], FilmResult, f64), CycleError> {
         let js = JournalState { x_m: q[0], y_m: q[1], vx_m_s: v[0], vy_m_s: v[1], omega_rad_s: omega };
         *solves += 1;
-        let f = film.solve(&js).map_err(|source| CycleError::Film { crank_deg: deg, source })?;
+        let f = film.solve(deg, &js).map_err(|source| CycleError::Film { crank_deg: deg, source })?;
         let ms = MechState { theta_rad: deg.to_radians(), theta_dot_rad_s: omega, x_c_m: q[0], y_c_m: q[1], x_c_dot_m_s: v[0], y_c_dot_m_s: v[1] };
         let p_cyl = pressure.pressure_pa(deg.rem_euclid(cycle_deg), mech);
         let sol = mech.solve(Case::FloatingCrank, &ms, [f.force_x_n, f.force_y_n], p_cyl).map_err(|source| CycleError::Mechanism { crank_deg: deg, source })?;

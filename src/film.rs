@@ -35,6 +35,8 @@ pub struct FilmResult {
     pub friction_force_n: f64,
     /// Friction power Ω r f, W (Eq. 3.14).
     pub friction_power_w: f64,
+    /// Injection pressure applied at each orifice, Pa.
+    pub p_inj_pa: Vec<f64>,
     /// Injection flow of each orifice into the film, m³/s.
     pub q_inj_m3_s: Vec<f64>,
     /// Discrete conductance of each orifice, m³/(s·Pa): q = G (P − p_jb).
@@ -53,6 +55,10 @@ pub struct FilmResult {
 impl FilmResult {
     pub fn force_n(&self) -> f64 {
         self.force_x_n.hypot(self.force_y_n)
+    }
+    /// Hydraulic power of the injection, Σ Qᵢ Pᵢ, W.
+    pub fn injection_power_w(&self) -> f64 {
+        self.q_inj_m3_s.iter().zip(&self.p_inj_pa).map(|(q, p)| q * p).sum()
     }
 }
 
@@ -157,6 +163,7 @@ pub fn integrate(bearing: &Bearing, grid: &Grid, s: &Stencil, state: &JournalSta
         h_min_theta_deg: psi.rem_euclid(2.0 * PI).to_degrees(),
         friction_force_n: friction,
         friction_power_w: omega * r * friction,
+        p_inj_pa: s.p_orifice.clone(),
         q_inj_m3_s: q_inj,
         orifice_conductance_m3_s_pa: g_or,
         p_jb_pa: pjb_num.iter().zip(&pjb_den).map(|(n, d)| if *d > 0.0 { n / d } else { 0.0 }).collect(),

@@ -33,6 +33,9 @@ struct RunArgs {
     /// Output directory (default: out/<study name>).
     #[arg(long)]
     out: Option<std::path::PathBuf>,
+    /// Where film solves run: auto | cpu | gpu (overrides the study's film.backend).
+    #[arg(long)]
+    backend: Option<oilfilm::backend::Backend>,
 }
 
 #[derive(Parser)]
@@ -52,6 +55,9 @@ struct StaticArgs {
     /// Film solver: lu | sor | gpu.
     #[arg(long, default_value = "sor")]
     solver: SolverKind,
+    /// auto | cpu | gpu: `gpu` is `--solver gpu`; `auto` takes a hardware GPU when present.
+    #[arg(long)]
+    backend: Option<oilfilm::backend::Backend>,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -120,7 +126,15 @@ fn run_static(a: StaticArgs) -> Result<()> {
         boundary: if a.periodic { CircumferentialBoundary::Periodic } else { CircumferentialBoundary::MaxGap },
     };
     let params = SolverParams { tolerance: a.tolerance, ..Default::default() };
-    let mut backend = make_backend(a.solver, params)?;
+    let solver = match a.backend {
+        Some(b) => {
+            let (k, line) = oilfilm::backend::resolve_backend(b, a.solver);
+            eprintln!("{line}");
+            k
+        }
+        None => a.solver,
+    };
+    let mut backend = make_backend(solver, params)?;
     let pt = match a.model {
         oilfilm::closed_form::FilmModel::Finite => static_point(backend.as_mut(), &bearing, a.grid, &options, a.eps, a.speed_rpm / 60.0, &p_inj)?,
         m => {
@@ -160,7 +174,13 @@ fn run_static(a: StaticArgs) -> Result<()> {
 }
 
 fn run_study(a: RunArgs) -> Result<()> {
-    let study = oilfilm::study::Study::from_file(&a.study)?;
+    let mut study = oilfilm::study::Study::from_file(&a.study)?;
+    if let Some(b) = a.backend {
+        study.film.backend = b;
+    }
+    let (solver, line) = oilfilm::backend::resolve_backend(study.film.backend, study.film.solver);
+    study.film.solver = solver;
+    eprintln!("{line}");
     let out = a.out.unwrap_or_else(|| std::path::PathBuf::from("out").join(&study.study.name));
     let cases = oilfilm::runner::cases(&study);
     eprintln!("oilfilm run: {} — {} case(s), film {:?}/{:?}, solver {:?}, {} steps per cycle", study.study.name, cases.len(), study.film.model, study.film.cavitation, study.film.solver, study.integration.steps_per_cycle);

@@ -174,9 +174,11 @@ impl Stencil {
             if off < 0.0 {
                 off += 2.0 * PI;
             }
-            // Keep both straddling nodes a finite distance from the cut (1e-4 of a cell):
-            // continuous in θg to that resolution and never a singular row.
-            let d_e = off.clamp(1e-4 * d, d * (1.0 - 1e-4));
+            // Keep both straddling nodes a finite distance from the cut (1e-3 of a cell):
+            // continuous in θg to that resolution, and the row's diagonal stays within 1e3 of
+            // its neighbours' (1e-4 let a cut landing on a node — e.g. a centred journal —
+            // cost SOR six digits against LU; proptest found it).
+            let d_e = off.clamp(1e-3 * d, d * (1.0 - 1e-3));
             let d_w = d - d_e;
             let jn = (jc + 1) % nt;
             de[jc] = d_e;

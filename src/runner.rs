@@ -13,7 +13,8 @@ use crate::grid::Grid;
 use crate::mechanism::Drive;
 use crate::reynolds::{FilmError, FilmOptions};
 use crate::results::{to_frame, write_parquet, ResultsError, Row};
-use crate::study::Study;
+use crate::injection::RuleInput;
+use crate::study::{Design, Study};
 use rayon::prelude::*;
 use std::path::Path;
 use std::time::Instant;
@@ -24,6 +25,7 @@ pub struct Case {
     pub candidate_id: usize,
     pub label: String,
     pub speed_rpm: f64,
+    pub design: Design,
 }
 
 /// What a case produced.
@@ -35,14 +37,19 @@ pub struct CaseOutcome {
 }
 
 pub fn cases(study: &Study) -> Vec<Case> {
-    study
-        .machine
-        .speed_rpm
-        .values()
-        .into_iter()
-        .enumerate()
-        .map(|(i, speed_rpm)| Case { candidate_id: i, label: format!("{} {} rpm", study.study.name, speed_rpm), speed_rpm })
-        .collect()
+    let designs = study.designs();
+    let mut out = vec![];
+    for speed_rpm in study.machine.speed_rpm.values() {
+        for d in &designs {
+            let label = if study.hybrid.is_some() {
+                format!("{} {} {} rpm", d.layout, d.rule, speed_rpm)
+            } else {
+                format!("{} {} rpm", study.study.name, speed_rpm)
+            };
+            out.push(Case { candidate_id: out.len(), label, speed_rpm, design: d.clone() });
+        }
+    }
+    out
 }
 
 /// Runs one case to its periodic orbit.
@@ -54,22 +61,41 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
         // speeds; the compressor at its 2980 rpm operating point).
         mech.drive = Drive::ConstantSpeed;
         let pressure = study.cylinder_pressure(case.speed_rpm);
-        let bearing = &study.bearing;
+        let bearing = &study.hybrid_bearing(&case.design);
         let opts = FilmOptions { cavitation: study.film.cavitation, boundary: study.film.boundary };
+        let cycle_deg = pressure.cycle_deg();
+        let off = study.theta_c_offset_deg();
+        let omega = case.speed_rpm / 60.0 * 2.0 * std::f64::consts::PI;
+        let rows = &case.design.rows;
+        // Injection pressure of each row from its rule at the thesis crank angle θc and the
+        // journal's attitude angle (thesis §6.2.2, Fig. 6.20).
+        let p_inj = |deg: f64, s: &JournalState| -> Vec<f64> {
+            let input = RuleInput {
+                crank_deg: (deg + off).rem_euclid(cycle_deg),
+                cycle_deg,
+                attitude_deg: s.y_m.atan2(s.x_m).to_degrees().rem_euclid(360.0),
+                time_s: deg.to_radians() / omega,
+            };
+            rows.iter().map(|(_, r)| r.pressure_pa(&input)).collect()
+        };
         match study.film.model {
             FilmModel::Finite => {
                 let grid = Grid::new(bearing, study.grid_spec().map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
                 let mut backend = make_backend(study.film.solver, study.film.solver_params).map_err(|e| e.to_string())?;
-                let mut film = |s: &JournalState| -> Result<_, FilmError> {
+                let mut film = |deg: f64, s: &JournalState| -> Result<_, FilmError> {
+                    let p = p_inj(deg, s);
                     backend
-                        .solve_batch(&[FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }])
+                        .solve_batch(&[FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: &p }])
                         .pop()
                         .expect("one result per problem")
                 };
                 run_cycle(&mech, &pressure, case.speed_rpm, &mut film, &study.integration, bearing.clearance_m).map_err(|e| e.to_string())
             }
             m => {
-                let mut film = |s: &JournalState| closed_form::solve(m, bearing, s);
+                if !rows.is_empty() {
+                    return Err(format!("film model {m:?} has no injection term; hybrid designs need model = \"finite\""));
+                }
+                let mut film = |_deg: f64, s: &JournalState| closed_form::solve(m, bearing, s);
                 run_cycle(&mech, &pressure, case.speed_rpm, &mut film, &study.integration, bearing.clearance_m).map_err(|e| e.to_string())
             }
         }
@@ -80,10 +106,29 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
 /// Runs all cases (in parallel on the CPU; one after the other when the film runs on the GPU).
 pub fn run_all(study: &Study) -> Vec<CaseOutcome> {
     let cs = cases(study);
+    let n = cs.len();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let t0 = Instant::now();
+    // One log line per finished case (with ETA): readable in CI and Slurm logs alike.
+    let one = |c: &Case| {
+        let o = run_case(study, c);
+        let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        let el = t0.elapsed().as_secs_f64();
+        let eta = el / k as f64 * (n - k) as f64;
+        let st = match &o.result {
+            Ok(_) => "ok".to_string(),
+            Err(e) => format!("failed: {e}"),
+        };
+        tracing::info!(target: "oilfilm", "[{k}/{n}] {}: {st} ({:.1} s; elapsed {:.0} s, ETA {:.0} s)", c.label, o.wall_s, el, eta);
+        if !tracing::enabled!(tracing::Level::INFO) {
+            eprintln!("[{k}/{n}] {}: {st} ({:.1} s; elapsed {el:.0} s, ETA {eta:.0} s)", c.label, o.wall_s);
+        }
+        o
+    };
     if study.film.solver == SolverKind::Gpu {
-        cs.iter().map(|c| run_case(study, c)).collect()
+        cs.iter().map(one).collect()
     } else {
-        cs.par_iter().map(|c| run_case(study, c)).collect()
+        cs.par_iter().map(one).collect()
     }
 }
 
@@ -91,6 +136,13 @@ pub fn run_all(study: &Study) -> Vec<CaseOutcome> {
 pub fn summary_row(study: &Study, o: &CaseOutcome) -> Row {
     let mut r = Row::new();
     r.set("candidate_id", o.case.candidate_id).set("label", o.case.label.as_str()).set("speed_rpm", o.case.speed_rpm);
+    let d = &o.case.design;
+    r.set("layout", d.layout.as_str()).set("rule", d.rule.as_str());
+    r.set("orifice_angles_deg", d.rows.iter().map(|(a, _)| format!("{a}")).collect::<Vec<_>>().join(";"));
+    if let Some(h) = &study.hybrid {
+        r.set("land_ratio", h.land_ratio).set("orifice_diameter_mm", h.orifice_diameter_m * 1e3);
+    }
+    r.set("p_inj_high_mpa", d.p_high_mpa).set("p_inj_low_mpa", d.p_low_mpa);
     let cycle = study.cylinder_pressure(o.case.speed_rpm).cycle_deg();
     let off = study.theta_c_offset_deg();
     match &o.result {
@@ -102,10 +154,13 @@ pub fn summary_row(study: &Study, o: &CaseOutcome) -> Row {
             r.set("p_max_mpa", p * 1e-6).set("p_max_crank_deg", (pdeg + off).rem_euclid(cycle));
             r.set("film_force_max_n", c.film_force_max_n()).set("friction_power_w", c.friction_power_avg_w());
             r.set("vrms_mm_s", c.v_rms_m_s() * 1e3).set("cycles", c.cycles).set("film_solves", c.film_solves);
+            let n = c.samples.len() as f64;
+            r.set("injection_power_w", c.samples.iter().map(|s| s.film.injection_power_w()).sum::<f64>() / n);
+            r.set("injection_flow_lpm", c.samples.iter().map(|s| s.film.q_inj_m3_s.iter().sum::<f64>()).sum::<f64>() / n * 6e4);
         }
         Err(e) => {
             r.set("status", "failed").set("error", e.as_str());
-            for k in ["h_min_um", "h_min_crank_deg", "p_max_mpa", "p_max_crank_deg", "film_force_max_n", "friction_power_w", "vrms_mm_s"] {
+            for k in ["h_min_um", "h_min_crank_deg", "p_max_mpa", "p_max_crank_deg", "film_force_max_n", "friction_power_w", "vrms_mm_s", "injection_power_w", "injection_flow_lpm"] {
                 r.set(k, f64::NAN);
             }
             r.set("cycles", 0usize).set("film_solves", 0usize);
@@ -136,7 +191,14 @@ pub fn timeseries_rows(study: &Study, o: &CaseOutcome) -> Vec<Row> {
                 .set("film_force_y_n", s.film.force_y_n)
                 .set("film_force_n", s.film.force_n())
                 .set("friction_power_w", s.film.friction_power_w)
-                .set("cylinder_pressure_mpa", s.cylinder_pressure_pa * 1e-6);
+                .set("cylinder_pressure_mpa", s.cylinder_pressure_pa * 1e-6)
+                .set("injection_power_w", s.film.injection_power_w());
+            // Orifices 2r and 2r+1 form row r (one pair across the width).
+            for row in 0..o.case.design.rows.len() {
+                let p = s.film.p_inj_pa.get(2 * row).copied().unwrap_or(f64::NAN);
+                let q: f64 = s.film.q_inj_m3_s.iter().skip(2 * row).take(2).sum();
+                r.set(&format!("p_inj_mpa_{row}"), p * 1e-6).set(&format!("q_inj_lpm_{row}"), q * 6e4);
+            }
             r
         })
         .collect()
@@ -151,11 +213,42 @@ pub fn write_results(study: &Study, outcomes: &[CaseOutcome], out: &Path) -> Res
         ("study_hash".to_string(), study.hash()),
         ("study_toml".to_string(), study.source.as_ref().map(|s| s.1.clone()).unwrap_or_default()),
     ];
-    let rows: Vec<Row> = outcomes.iter().map(|o| summary_row(study, o)).collect();
+    let mut rows: Vec<Row> = outcomes.iter().map(|o| summary_row(study, o)).collect();
+    add_power_saving(&mut rows);
     write_parquet(&out.join("summary.parquet"), &mut to_frame(&rows)?, &meta)?;
     if study.output.timeseries {
         let ts: Vec<Row> = outcomes.iter().flat_map(|o| timeseries_rows(study, o)).collect();
         write_parquet(&out.join("timeseries.parquet"), &mut to_frame(&ts)?, &meta)?;
     }
     Ok(())
+}
+
+fn f64_of(r: &Row, k: &str) -> f64 {
+    match r.get(k) {
+        Some(crate::results::Value::F64(v)) => *v,
+        Some(crate::results::Value::I64(v)) => *v as f64,
+        _ => f64::NAN,
+    }
+}
+
+/// Power saving versus the conventional bearing of the same machine and speed (thesis
+/// W_diff, Fig. 6.37): `power_saving_w = W_vf,CHL − W_vf − W_inj`.
+pub fn add_power_saving(rows: &mut [Row]) {
+    let base: Vec<(f64, f64, f64)> = rows
+        .iter()
+        .filter(|r| r.get("layout") == Some(&crate::results::Value::Str("conventional".into())))
+        .map(|r| (f64_of(r, "speed_rpm"), f64_of(r, "friction_power_w"), f64_of(r, "h_min_um")))
+        .collect();
+    for r in rows.iter_mut() {
+        let speed = f64_of(r, "speed_rpm");
+        let (w0, h0) = base.iter().find(|b| b.0 == speed).map(|b| (b.1, b.2)).unwrap_or((f64::NAN, f64::NAN));
+        let w = f64_of(r, "friction_power_w");
+        let wi = f64_of(r, "injection_power_w");
+        let h = f64_of(r, "h_min_um");
+        let saving = w0 - w - wi;
+        r.set("power_saving_w", saving);
+        r.set("power_saving_pct", 100.0 * saving / w0);
+        r.set("friction_saving_pct", 100.0 * (w0 - w) / w0);
+        r.set("h_min_gain_pct", 100.0 * (h - h0) / h0);
+    }
 }

@@ -29,6 +29,7 @@ use crate::cavitation::Cavitation;
 use crate::closed_form::FilmModel;
 use crate::cycle::CycleSettings;
 use crate::grid::GridSpec;
+use crate::injection::{InjectionRule, PresetName};
 use crate::loads::CylinderPressure;
 use crate::mechanism::SliderCrank;
 use crate::reynolds::CircumferentialBoundary;
@@ -108,6 +109,9 @@ pub struct FilmSection {
     pub grid: String,
     #[serde(default)]
     pub solver: SolverKind,
+    /// Where film solves run: cpu (default) | gpu | auto (hardware GPU if present).
+    #[serde(default)]
+    pub backend: crate::backend::Backend,
     #[serde(default)]
     pub solver_params: SolverParams,
 }
@@ -124,8 +128,141 @@ impl Default for FilmSection {
             boundary: CircumferentialBoundary::default(),
             grid: default_grid(),
             solver: SolverKind::default(),
+            backend: crate::backend::Backend::default(),
             solver_params: SolverParams::default(),
         }
+    }
+}
+
+/// A layout: rows of orifice pairs at bearing angles (Table 6.4's cases).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LayoutSpec {
+    pub name: String,
+    /// Bearing angle Θₒ of each row, degrees (Θ from +X in the sense of rotation).
+    pub angles_deg: Vec<f64>,
+}
+
+/// A grid of rule presets × high pressures (e.g. R1–R4 × {6, 8, 10, 12} MPa).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RuleGrid {
+    pub presets: Vec<PresetName>,
+    pub p_high_mpa: Vec<f64>,
+    /// Low level for the presets that have one (R1, HRC); others inject nothing outside.
+    #[serde(default)]
+    pub p_low_mpa: f64,
+}
+
+/// A row with its own rule (Table 6.2's compressor cases).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RowSpec {
+    pub angle_deg: f64,
+    pub rule: InjectionRule,
+}
+
+/// A named design whose rows carry their own rules.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaseSpec {
+    pub name: String,
+    /// `rows` explicitly, or `table_6_2 = "c"` for the thesis's compressor case.
+    #[serde(default)]
+    pub rows: Vec<RowSpec>,
+    #[serde(default)]
+    pub table_6_2: Option<char>,
+}
+
+/// Hybrid (orifice-fed) designs: each row is a pair of orifices symmetric across the width.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HybridSection {
+    /// Axial land ratio āb: distance of the orifice centre from the edge over the width.
+    pub land_ratio: f64,
+    pub orifice_diameter_m: f64,
+    pub orifice_length_m: f64,
+    /// Run the conventional bearing too (needed for the power-saving columns). Default true.
+    #[serde(default = "yes")]
+    pub include_conventional: bool,
+    #[serde(default)]
+    pub layouts: Vec<LayoutSpec>,
+    /// Explicit rules, crossed with `layouts`.
+    #[serde(default)]
+    pub rules: Vec<InjectionRule>,
+    /// Preset × pressure grid, crossed with `layouts`.
+    #[serde(default)]
+    pub rule_grid: Option<RuleGrid>,
+    /// Designs with per-row rules.
+    #[serde(default)]
+    pub cases: Vec<CaseSpec>,
+}
+
+/// One resolved design: rows (angle, rule), with labels for the tables.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Design {
+    pub layout: String,
+    pub rule: String,
+    pub rows: Vec<(f64, InjectionRule)>,
+    pub p_high_mpa: f64,
+    pub p_low_mpa: f64,
+}
+
+impl Design {
+    pub fn conventional() -> Design {
+        Design { layout: "conventional".into(), rule: "none".into(), rows: vec![], p_high_mpa: 0.0, p_low_mpa: 0.0 }
+    }
+}
+
+fn rule_levels(r: &InjectionRule) -> (f64, f64) {
+    match r.resolve() {
+        Ok(InjectionRule::Constant { p_mpa }) => (p_mpa, p_mpa),
+        Ok(InjectionRule::CrankWindow { p_high_mpa, p_low_mpa, .. }) | Ok(InjectionRule::AttitudeWindow { p_high_mpa, p_low_mpa, .. }) => {
+            (p_high_mpa, p_low_mpa)
+        }
+        Ok(InjectionRule::Table { p_mpa, .. }) => (p_mpa.iter().cloned().fold(0.0, f64::max), p_mpa.iter().cloned().fold(f64::INFINITY, f64::min)),
+        _ => (0.0, 0.0),
+    }
+}
+
+impl HybridSection {
+    /// All designs, conventional first when included.
+    pub fn designs(&self) -> Result<Vec<Design>, String> {
+        let mut out = vec![];
+        if self.include_conventional {
+            out.push(Design::conventional());
+        }
+        let mut rules: Vec<InjectionRule> = self.rules.clone();
+        if let Some(g) = &self.rule_grid {
+            for &name in &g.presets {
+                for &ph in &g.p_high_mpa {
+                    let low = matches!(name, PresetName::R1 | PresetName::Hrc);
+                    rules.push(InjectionRule::Preset { name, p_high_mpa: Some(ph), p_low_mpa: if low { Some(g.p_low_mpa) } else { None } });
+                }
+            }
+        }
+        for l in &self.layouts {
+            for r in &rules {
+                let (hi, lo) = rule_levels(r);
+                out.push(Design { layout: l.name.clone(), rule: r.label().to_string(), rows: l.angles_deg.iter().map(|&a| (a, r.clone())).collect(), p_high_mpa: hi, p_low_mpa: lo });
+            }
+        }
+        for c in &self.cases {
+            let rows: Vec<(f64, InjectionRule)> = match c.table_6_2 {
+                Some(t) => crate::injection::table_6_2(t)
+                    .ok_or_else(|| format!("hybrid.cases '{}': table_6_2 = '{t}' is not one of a, b, c, d, e", c.name))?
+                    .into_iter()
+                    .map(|r| (r.theta_o_deg, r.rule))
+                    .collect(),
+                None => c.rows.iter().map(|r| (r.angle_deg, r.rule.clone())).collect(),
+            };
+            let levels: Vec<(f64, f64)> = rows.iter().map(|(_, r)| rule_levels(r)).collect();
+            let hi = levels.iter().map(|l| l.0).fold(0.0, f64::max);
+            let lo = levels.iter().map(|l| l.1).fold(f64::INFINITY, f64::min);
+            let label = rows.first().map(|(_, r)| r.label().to_string()).unwrap_or_else(|| "none".into());
+            out.push(Design { layout: c.name.clone(), rule: label, rows, p_high_mpa: hi, p_low_mpa: if lo.is_finite() { lo } else { 0.0 } });
+        }
+        Ok(out)
     }
 }
 
@@ -159,6 +296,9 @@ pub struct Study {
     pub integration: CycleSettings,
     #[serde(default)]
     pub output: OutputSection,
+    /// Hybrid designs; absent: the conventional bearing only.
+    #[serde(default)]
+    pub hybrid: Option<HybridSection>,
     /// Where the study came from and its text (for result metadata).
     #[serde(skip)]
     pub source: Option<(PathBuf, String)>,
@@ -232,6 +372,28 @@ impl Study {
         if !(p.tolerance > 0.0 && p.tolerance < 1.0) {
             return Err(range("film.solver_params.tolerance", p.tolerance.to_string(), "0 < tolerance < 1"));
         }
+        if let Some(h) = &self.hybrid {
+            if !(h.land_ratio > 0.0 && h.land_ratio < 0.5) {
+                return Err(range("hybrid.land_ratio", h.land_ratio.to_string(), "0 < land_ratio < 0.5"));
+            }
+            if !(h.orifice_diameter_m > 0.0 && h.orifice_diameter_m < 2.0 * h.land_ratio * self.bearing.width_m) {
+                return Err(range("hybrid.orifice_diameter_m", h.orifice_diameter_m.to_string(), "0 < orifice_diameter_m < 2·land_ratio·width_m (inside the bearing)"));
+            }
+            if !(h.orifice_length_m > 0.0 && h.orifice_length_m < 1.0) {
+                return Err(range("hybrid.orifice_length_m", h.orifice_length_m.to_string(), "0 < orifice_length_m < 1"));
+            }
+            let cycle = self.cylinder_pressure(self.machine.speed_rpm.values()[0]).cycle_deg();
+            let designs = h.designs().map_err(|m| StudyError::Parse { file: file.to_string(), message: m })?;
+            for d in &designs {
+                for (a, r) in &d.rows {
+                    if !(0.0..360.0).contains(a) {
+                        return Err(range("angles_deg", a.to_string(), "0 ≤ angle < 360"));
+                    }
+                    r.validate_for_cycle(cycle).map_err(|e| StudyError::Parse { file: file.to_string(), message: format!("hybrid design '{}': {e}", d.layout) })?;
+                }
+                self.hybrid_bearing(d).validate().map_err(|e| StudyError::Parse { file: file.to_string(), message: format!("hybrid design '{}': {e}", d.layout) })?;
+            }
+        }
         if let Some(m) = &self.machine.mechanism {
             m.validate().map_err(|e| StudyError::Parse { file: file.to_string(), message: format!("machine.mechanism: {e}") })?;
         }
@@ -239,6 +401,34 @@ impl Study {
             c.validate().map_err(|e| StudyError::Parse { file: file.to_string(), message: format!("machine.cylinder_pressure: {e}") })?;
         }
         Ok(())
+    }
+
+    /// All designs of the study (the conventional bearing alone without `[hybrid]`).
+    pub fn designs(&self) -> Vec<Design> {
+        match &self.hybrid {
+            Some(h) => h.designs().unwrap_or_default(),
+            None => vec![Design::conventional()],
+        }
+    }
+
+    /// The bearing of a design: a pair of orifices per row at land ratio āb from each edge,
+    /// row r fed by injection channel r.
+    pub fn hybrid_bearing(&self, d: &Design) -> Bearing {
+        let mut b = self.bearing.clone();
+        if let Some(h) = &self.hybrid {
+            for (r, (angle, _)) in d.rows.iter().enumerate() {
+                for zr in [h.land_ratio, 1.0 - h.land_ratio] {
+                    b.orifices.push(crate::bearing::Orifice {
+                        angle_deg: *angle,
+                        z_m: zr * b.width_m,
+                        diameter_m: h.orifice_diameter_m,
+                        length_m: h.orifice_length_m,
+                        channel: r,
+                    });
+                }
+            }
+        }
+        b
     }
 
     pub fn grid_spec(&self) -> Result<GridSpec, crate::grid::GridError> {

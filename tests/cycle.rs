@@ -15,7 +15,7 @@ fn engine_cycle_with_short_bearing_film_reaches_a_periodic_orbit() {
     let b = engine_bearing();
     let mech = SliderCrank::thesis_engine();
     let p = CylinderPressure::thesis_engine(3000.0);
-    let mut film = |s: &JournalState| closed_form::solve(FilmModel::Short, &b, s);
+    let mut film = |_deg: f64, s: &JournalState| closed_form::solve(FilmModel::Short, &b, s);
     // The short-bearing film is lightly damped at λ = 0.75: its orbit settles slowly, so
     // periodicity is judged at 1 % of the clearance here.
     let settings = CycleSettings { steps_per_cycle: 1440, periodic_tol: 1e-2, ..Default::default() };
@@ -36,7 +36,7 @@ fn engine_cycle_with_finite_film_reaches_a_periodic_orbit() {
     let mut sor = make_backend(SolverKind::Sor, SolverParams::default()).unwrap();
     let mech = SliderCrank::thesis_engine();
     let p = CylinderPressure::thesis_engine(3000.0);
-    let mut film = |s: &JournalState| {
+    let mut film = |_deg: f64, s: &JournalState| {
         sor.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap()
     };
     let settings = CycleSettings { steps_per_cycle: 720, ..Default::default() };
@@ -54,10 +54,58 @@ fn too_coarse_time_step_fails_with_a_reason_not_a_panic() {
     let b = engine_bearing();
     let mech = SliderCrank::thesis_engine();
     let p = CylinderPressure::thesis_engine(3000.0);
-    let mut film = |s: &JournalState| closed_form::solve(FilmModel::Short, &b, s);
+    let mut film = |_deg: f64, s: &JournalState| closed_form::solve(FilmModel::Short, &b, s);
     let settings = CycleSettings { steps_per_cycle: 36, ..Default::default() };
     match run_cycle(&mech, &p, 3000.0, &mut film, &settings, b.clearance_m) {
         Err(CycleError::Corrector { .. }) | Err(CycleError::Film { .. }) => {}
         other => panic!("expected a corrector or film failure, got {other:?}"),
+    }
+}
+
+fn finite_cycle(
+    bearing: &Bearing,
+    mech: &SliderCrank,
+    p: &CylinderPressure,
+    speed_rpm: f64,
+    settings: CycleSettings,
+) -> oilfilm::cycle::CycleResult {
+    let grid = Grid::new(bearing, GridSpec { n_theta: 30, n_z: 9 }).unwrap();
+    let opts = FilmOptions::default();
+    let mut sor = make_backend(SolverKind::Sor, SolverParams::default()).unwrap();
+    let mut film = |_deg: f64, s: &JournalState| {
+        sor.solve_batch(&[FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap()
+    };
+    run_cycle(mech, p, speed_rpm, &mut film, &settings, bearing.clearance_m).unwrap()
+}
+
+#[test]
+fn thesis_heun_scheme_and_newton_scheme_agree_within_2pct_with_10x_fewer_solves() {
+    use oilfilm::cycle::Scheme;
+    let engine = Bearing { viscosity_pa_s: 0.005, ..engine_bearing() };
+    let compressor = Bearing { radius_m: 0.008, width_m: 0.012, clearance_m: 15e-6, viscosity_pa_s: 0.005, orifices: vec![] };
+    let mut mech_c = SliderCrank::thesis_compressor();
+    mech_c.drive = oilfilm::mechanism::Drive::ConstantSpeed;
+    let machines = [
+        ("engine", engine, SliderCrank::thesis_engine(), CylinderPressure::thesis_engine(3000.0), 3000.0),
+        ("compressor", compressor, mech_c, CylinderPressure::thesis_compressor(), 2980.0),
+    ];
+    for (name, b, mech, p, rpm) in machines {
+        // The fixed-point corrector needs Δt below the film's damping time 2m/c_film
+        // (≈ 2.5 µs for the engine, 1.2 µs for the compressor) — and near it the fixed point contracts slowly: 48 000 steps per cycle.
+        let heun = finite_cycle(&b, &mech, &p, rpm, CycleSettings { scheme: Scheme::Heun, steps_per_cycle: 48_000, ..Default::default() });
+        let newton = finite_cycle(&b, &mech, &p, rpm, CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, ..Default::default() });
+        let (hh, _) = heun.h_min();
+        let (hn, _) = newton.h_min();
+        let (ph, _) = heun.p_max();
+        let (pn, _) = newton.p_max();
+        let per_cycle = |r: &oilfilm::cycle::CycleResult| r.film_solves as f64 / r.cycles as f64;
+        println!(
+            "{name}: h_min heun {:.3} µm newton {:.3} µm ({:+.2} %), p_max heun {:.3} newton {:.3} MPa ({:+.2} %), solves/cycle heun {:.0} newton {:.0} (×{:.1})",
+            hh * 1e6, hn * 1e6, 100.0 * (hn / hh - 1.0), ph * 1e-6, pn * 1e-6, 100.0 * (pn / ph - 1.0),
+            per_cycle(&heun), per_cycle(&newton), per_cycle(&heun) / per_cycle(&newton)
+        );
+        assert!((hn / hh - 1.0).abs() < 0.02, "{name}: h_min {hn} vs {hh}");
+        assert!((pn / ph - 1.0).abs() < 0.02, "{name}: p_max {pn} vs {ph}");
+        assert!(per_cycle(&heun) >= 10.0 * per_cycle(&newton), "{name}: not 10x fewer solves");
     }
 }

@@ -345,10 +345,12 @@ proptest! {
         let mut sor = make_backend(SolverKind::Sor, SolverParams { tolerance: 1e-11, max_iterations: 100_000, omega: None }).unwrap();
         let a = solve(lu.as_mut(), &bearing, GridSpec { n_theta: 60, n_z: 15 }, &opts, s, &p);
         let b = solve(sor.as_mut(), &bearing, GridSpec { n_theta: 60, n_z: 15 }, &opts, s, &p);
+        // 1e-5: an injecting orifice dominates ‖b‖∞ by up to ~1e3 (aO·P), so SOR's 1e-11
+        // relative residual leaves ~1e-6 in the hydrodynamic nodes (proptest found 2.7e-6).
         let scale = a.force_n().max(1e-9);
-        prop_assert!((a.force_x_n - b.force_x_n).abs() < 1e-6 * scale, "fx {} vs {}", a.force_x_n, b.force_x_n);
-        prop_assert!((a.force_y_n - b.force_y_n).abs() < 1e-6 * scale, "fy {} vs {}", a.force_y_n, b.force_y_n);
-        prop_assert!((a.p_max_pa - b.p_max_pa).abs() <= 1e-6 * a.p_max_pa.abs().max(1.0));
-        prop_assert!((a.friction_force_n - b.friction_force_n).abs() <= 1e-6 * a.friction_force_n.abs());
+        prop_assert!((a.force_x_n - b.force_x_n).abs() < 1e-5 * scale, "fx {} vs {}", a.force_x_n, b.force_x_n);
+        prop_assert!((a.force_y_n - b.force_y_n).abs() < 1e-5 * scale, "fy {} vs {}", a.force_y_n, b.force_y_n);
+        prop_assert!((a.p_max_pa - b.p_max_pa).abs() <= 1e-5 * a.p_max_pa.abs().max(1.0));
+        prop_assert!((a.friction_force_n - b.friction_force_n).abs() <= 1e-5 * a.friction_force_n.abs());
     }
 }

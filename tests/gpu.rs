@@ -336,3 +336,37 @@ fn repeated_slot_and_large_batch_dispatch() {
     let (a, b) = (r[0].as_ref().unwrap(), r[3].as_ref().unwrap());
     compare("repeated slot", b, a);
 }
+
+/// A coupled engine cycle with the film on the GPU (f32) against the same cycle on the f64
+/// CPU path: lowest h_min and highest p_max within 1 %.
+#[test]
+fn coupled_engine_cycle_gpu_matches_cpu_within_1pct() {
+    use oilfilm::cycle::{run_cycle, CycleSettings};
+    use oilfilm::loads::CylinderPressure;
+    use oilfilm::mechanism::SliderCrank;
+    let Some(mut g) = gpu_backend(SolverParams::default(), "coupled_engine_cycle_gpu_matches_cpu_within_1pct") else { return };
+    let mut cpu = make_backend(SolverKind::Sor, SolverParams::default()).unwrap();
+    let b = Bearing { radius_m: 0.03, width_m: 0.045, clearance_m: 30e-6, viscosity_pa_s: 0.005, orifices: vec![] };
+    let grid = Grid::new(&b, GridSpec { n_theta: 40, n_z: 9 }).unwrap();
+    let opts = FilmOptions::default();
+    let mech = SliderCrank::thesis_engine();
+    let p = CylinderPressure::thesis_engine(3000.0);
+    // Coarse in time and few cycles: bounded on a software adapter; the comparison is
+    // between two film backends on the same discrete problem.
+    let settings = CycleSettings { steps_per_cycle: 180, max_cycles: 3, periodic_tol: 0.5, ..Default::default() };
+    let mut run = |be: &mut Box<dyn FilmBackend>| {
+        let mut film = |_deg: f64, s: &JournalState| {
+            be.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap()
+        };
+        run_cycle(&mech, &p, 3000.0, &mut film, &settings, b.clearance_m).unwrap()
+    };
+    let rg = run(&mut g);
+    let rc = run(&mut cpu);
+    let (hg, _) = rg.h_min();
+    let (hc, _) = rc.h_min();
+    let (pg, _) = rg.p_max();
+    let (pc, _) = rc.p_max();
+    eprintln!("coupled cycle: h_min gpu {:.4} cpu {:.4} µm, p_max gpu {:.4} cpu {:.4} MPa", hg * 1e6, hc * 1e6, pg * 1e-6, pc * 1e-6);
+    assert!((hg / hc - 1.0).abs() < 0.01, "h_min {hg} vs {hc}");
+    assert!((pg / pc - 1.0).abs() < 0.01, "p_max {pg} vs {pc}");
+}

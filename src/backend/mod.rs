@@ -94,6 +94,45 @@ impl std::str::FromStr for SolverKind {
     }
 }
 
+/// Where film solves run: `cpu` (the CPU solver chosen, `sor` by default), `gpu`, or
+/// `auto` — a hardware GPU when one is present, else the CPU (software adapters such as
+/// lavapipe are not taken by `auto`: they are slower than the CPU path).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Backend {
+    Auto,
+    #[default]
+    Cpu,
+    Gpu,
+}
+
+impl std::str::FromStr for Backend {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(Backend::Auto),
+            "cpu" => Ok(Backend::Cpu),
+            "gpu" => Ok(Backend::Gpu),
+            _ => Err(format!("backend '{s}' is not one of: auto, cpu, gpu")),
+        }
+    }
+}
+
+/// Resolves a backend choice to a solver, with a one-line statement of what was chosen.
+/// `cpu_solver` is used for `cpu`, and for `auto` without a hardware GPU.
+pub fn resolve_backend(backend: Backend, cpu_solver: SolverKind) -> (SolverKind, String) {
+    let cpu = if cpu_solver == SolverKind::Gpu { SolverKind::Sor } else { cpu_solver };
+    match backend {
+        Backend::Cpu => (cpu, format!("backend: cpu ({cpu:?})").to_lowercase()),
+        Backend::Gpu => (SolverKind::Gpu, "backend: gpu".into()),
+        Backend::Auto => match crate::gpu::auto() {
+            Ok(a) if !a.software => (SolverKind::Gpu, format!("backend: gpu — {a}")),
+            Ok(a) => (cpu, format!("backend: cpu ({cpu:?}) — only a software GPU adapter found: {a}")),
+            Err(e) => (cpu, format!("backend: cpu ({cpu:?}) — no GPU adapter ({e})")),
+        },
+    }
+}
+
 /// Builds a backend. `gpu` fails with a clear message when no adapter exists.
 pub fn make_backend(kind: SolverKind, params: SolverParams) -> Result<Box<dyn FilmBackend>, FilmError> {
     match kind {
