@@ -10,9 +10,13 @@
 //! * corrector k: aᵏ = a(qᵏ, q̇ᵏ) (one film solve), q̇ᵏ⁺¹ = q̇ₙ + Δt/2 (aₙ + aᵏ),
 //!   qᵏ⁺¹ = qₙ + Δt q̇ₙ + Δt²/4 (aₙ + aᵏ), until |qᵏ⁺¹ − qᵏ| < tol.
 //!
-//! The crank speed is prescribed (θ = θ₀ + Ω t) — the thesis's engine runs at fixed speeds.
-//! Cycles are repeated until the orbit of one cycle differs from the previous one by less
-//! than `periodic_tol` × clearance at every step; the last cycle is reported.
+//! The crank angle is the independent variable (fixed Δθ, Δt = Δθ/θ̇). The crank speed is
+//! either prescribed (the mechanism's `Drive::ConstantSpeed`: θ̇ = Ω) or follows the drive
+//! torque (`Drive::MotorCurve` — the compressor's motor, thesis Fig. 6.3 — or a constant
+//! torque): then θ̈ comes from the multibody solution and θ̇ is advanced by the trapezoidal
+//! rule after each step. Cycles are repeated until the orbit (and speed) of one cycle differs
+//! from the previous one by less than `periodic_tol` (× clearance, resp. relative) at every
+//! step; the last cycle is reported.
 
 use crate::bearing::JournalState;
 use crate::film::FilmResult;
@@ -118,6 +122,8 @@ pub struct CycleSample {
     pub y_m: f64,
     pub vx_m_s: f64,
     pub vy_m_s: f64,
+    /// Crank speed at this step, rad/s (constant under a prescribed speed).
+    pub speed_rad_s: f64,
     pub film: FilmResult,
     pub cylinder_pressure_pa: f64,
 }
@@ -180,32 +186,49 @@ pub fn run_cycle(
             settings.steps_per_cycle, settings.max_cycles
         )));
     }
-    let omega = speed_rpm / 60.0 * 2.0 * PI;
+    let omega0 = speed_rpm / 60.0 * 2.0 * PI;
     let cycle_deg = pressure.cycle_deg();
     let n = settings.steps_per_cycle;
-    let dt = cycle_deg.to_radians() / omega / n as f64;
     let dth = cycle_deg / n as f64;
+    let dth_rad = dth.to_radians();
     let mut solves = 0usize;
+    // The crank angle is the independent variable: fixed Δθ, Δt = Δθ/θ̇ₙ. Under a
+    // prescribed speed θ̈ = 0 and Δt is constant; under a motor curve the mechanism returns
+    // θ̈ and the speed is advanced by the trapezoidal rule after each step.
+    let speed = std::cell::Cell::new(omega0);
+    let theta_dd = std::cell::Cell::new(0.0);
     let mut accel = |deg: f64, q: [f64; 2], v: [f64; 2], solves: &mut usize| -> Result<([f64; 2], FilmResult, f64), CycleError> {
-        let js = JournalState { x_m: q[0], y_m: q[1], vx_m_s: v[0], vy_m_s: v[1], omega_rad_s: omega };
+        let w = speed.get();
+        let js = JournalState { x_m: q[0], y_m: q[1], vx_m_s: v[0], vy_m_s: v[1], omega_rad_s: w };
         *solves += 1;
         let f = film.solve(deg, &js).map_err(|source| CycleError::Film { crank_deg: deg, source })?;
-        let ms = MechState { theta_rad: deg.to_radians(), theta_dot_rad_s: omega, x_c_m: q[0], y_c_m: q[1], x_c_dot_m_s: v[0], y_c_dot_m_s: v[1] };
+        let ms = MechState { theta_rad: deg.to_radians(), theta_dot_rad_s: w, x_c_m: q[0], y_c_m: q[1], x_c_dot_m_s: v[0], y_c_dot_m_s: v[1] };
         let p_cyl = pressure.pressure_pa(deg.rem_euclid(cycle_deg), mech);
         let sol = mech.solve(Case::FloatingCrank, &ms, [f.force_x_n, f.force_y_n], p_cyl).map_err(|source| CycleError::Mechanism { crank_deg: deg, source })?;
+        theta_dd.set(sol.theta_ddot_rad_s2);
         Ok(([sol.x_c_ddot_m_s2, sol.y_c_ddot_m_s2], f, p_cyl))
     };
     // Start at rest, slightly off centre (a centred journal has no line of centres).
     let mut q = [1e-3 * clearance_m, 0.0];
     let mut v = [0.0, 0.0];
     let (mut a, _, _) = accel(0.0, q, v, &mut solves)?;
+    let mut thdd = theta_dd.get();
     let mut prev: Vec<[f64; 2]> = vec![];
+    let mut prev_speed: Vec<f64> = vec![];
     let mut change = f64::INFINITY;
     for cycle in 1..=settings.max_cycles {
         let mut samples = Vec::with_capacity(n);
         let mut orbit = Vec::with_capacity(n);
+        let mut speeds = Vec::with_capacity(n);
         for step in 0..n {
             let deg = (step + 1) as f64 * dth;
+            let w_n = speed.get();
+            if !(w_n > 0.0 && w_n.is_finite()) {
+                return Err(CycleError::Settings(format!("crank speed {w_n} rad/s at {deg:.2}°: the drive stalled")));
+            }
+            let dt = dth_rad / w_n;
+            // Speed at the step's end, predicted explicitly; corrected after the step.
+            speed.set(w_n + dt * thdd);
             let mut qk_out = q;
             let mut vk_out = v;
             let mut qk = q;
@@ -247,16 +270,23 @@ pub fn run_cycle(
             q = qk;
             v = vk;
             a = ak;
+            let thdd_new = theta_dd.get();
+            speed.set(w_n + 0.5 * dt * (thdd + thdd_new));
+            thdd = thdd_new;
             orbit.push(q);
-            samples.push(CycleSample { crank_deg: deg, x_m: q[0], y_m: q[1], vx_m_s: v[0], vy_m_s: v[1], film: fk, cylinder_pressure_pa: pc });
+            speeds.push(speed.get());
+            samples.push(CycleSample { crank_deg: deg, x_m: q[0], y_m: q[1], vx_m_s: v[0], vy_m_s: v[1], speed_rad_s: speed.get(), film: fk, cylinder_pressure_pa: pc });
         }
         if prev.len() == n {
             change = orbit.iter().zip(&prev).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f64::max) / clearance_m;
+            let dspeed = speeds.iter().zip(&prev_speed).map(|(a, b)| ((a - b) / b).abs()).fold(0.0, f64::max);
+            change = change.max(dspeed);
             if change < settings.periodic_tol {
                 return Ok(CycleResult { samples, cycles: cycle, film_solves: solves, clearance_m });
             }
         }
         prev = orbit;
+        prev_speed = speeds;
     }
     Err(CycleError::NotPeriodic { cycles: settings.max_cycles, change })
 }

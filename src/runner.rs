@@ -42,7 +42,14 @@ pub fn cases(study: &Study) -> Vec<Case> {
     for speed_rpm in study.machine.speed_rpm.values() {
         for d in &designs {
             let label = if study.hybrid.is_some() {
-                format!("{} {} {} rpm", d.layout, d.rule, speed_rpm)
+                let p = if d.rows.is_empty() {
+                    String::new()
+                } else if d.p_low_mpa > 0.0 && d.p_low_mpa != d.p_high_mpa {
+                    format!(" {}/{} MPa", d.p_high_mpa, d.p_low_mpa)
+                } else {
+                    format!(" {} MPa", d.p_high_mpa)
+                };
+                format!("{} {}{p} {} rpm", d.layout, d.rule, speed_rpm)
             } else {
                 format!("{} {} rpm", study.study.name, speed_rpm)
             };
@@ -57,9 +64,10 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
     let t0 = Instant::now();
     let result = (|| -> Result<CycleResult, String> {
         let mut mech = study.mechanism();
-        // The cycle integrator prescribes the crank speed (the thesis's engine runs at fixed
-        // speeds; the compressor at its 2980 rpm operating point).
-        mech.drive = Drive::ConstantSpeed;
+        // Prescribed speed unless the study asks the crank to follow its drive torque.
+        if study.machine.speed_control == crate::study::SpeedControl::Prescribed {
+            mech.drive = Drive::ConstantSpeed;
+        }
         let pressure = study.cylinder_pressure(case.speed_rpm);
         let bearing = &study.hybrid_bearing(&case.design);
         let opts = FilmOptions { cavitation: study.film.cavitation, boundary: study.film.boundary };
@@ -68,14 +76,22 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
         let omega = case.speed_rpm / 60.0 * 2.0 * std::f64::consts::PI;
         let rows = &case.design.rows;
         // Injection pressure of each row from its rule at the thesis crank angle θc and the
-        // journal's attitude angle (thesis §6.2.2, Fig. 6.20).
-        let p_inj = |deg: f64, s: &JournalState| -> Vec<f64> {
-            let input = RuleInput {
-                crank_deg: (deg + off).rem_euclid(cycle_deg),
-                cycle_deg,
-                attitude_deg: s.y_m.atan2(s.x_m).to_degrees().rem_euclid(360.0),
-                time_s: deg.to_radians() / omega,
+        // journal's attitude angle (thesis §6.2.2, Fig. 6.20). State-dependent rules
+        // (attitude windows) are sampled once per time step — at the step's first film
+        // call, the predictor — and held, like a digital controller: evaluated inside the
+        // implicit corrector they make the film force discontinuous in the unknowns and
+        // stall Newton on the switching line (all R4 candidates did).
+        let mut held: Option<(f64, f64)> = None;
+        let mut p_inj = move |deg: f64, s: &JournalState| -> Vec<f64> {
+            let attitude = match held {
+                Some((d, a)) if d == deg => a,
+                _ => {
+                    let a = s.y_m.atan2(s.x_m).to_degrees().rem_euclid(360.0);
+                    held = Some((deg, a));
+                    a
+                }
             };
+            let input = RuleInput { crank_deg: (deg + off).rem_euclid(cycle_deg), cycle_deg, attitude_deg: attitude, time_s: deg.to_radians() / omega };
             rows.iter().map(|(_, r)| r.pressure_pa(&input)).collect()
         };
         match study.film.model {
@@ -181,6 +197,7 @@ pub fn timeseries_rows(study: &Study, o: &CaseOutcome) -> Vec<Row> {
             let mut r = Row::new();
             r.set("candidate_id", o.case.candidate_id)
                 .set("crank_deg", (s.crank_deg + off).rem_euclid(cycle))
+                .set("speed_rpm", s.speed_rad_s * 60.0 / (2.0 * std::f64::consts::PI))
                 .set("x_um", s.x_m * 1e6)
                 .set("y_um", s.y_m * 1e6)
                 .set("eccentricity_ratio", s.x_m.hypot(s.y_m) / c.clearance_m)

@@ -73,6 +73,14 @@ pub enum MachinePreset {
     Compressor,
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SpeedControl {
+    #[default]
+    Prescribed,
+    Drive,
+}
+
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StudyInfo {
@@ -87,6 +95,11 @@ pub struct MachineSection {
     pub preset: MachinePreset,
     /// Crank speed(s), rpm. A list makes one case per value.
     pub speed_rpm: OneOrMany<f64>,
+    /// `prescribed` (default): θ̇ = speed_rpm throughout. `drive`: the crank speed follows
+    /// the mechanism's drive (the compressor preset's motor torque–speed curve, Fig. 6.3);
+    /// speed_rpm is then the starting speed.
+    #[serde(default)]
+    pub speed_control: SpeedControl,
     /// Full slider-crank parameters replacing the preset's.
     #[serde(default)]
     pub mechanism: Option<SliderCrank>,
@@ -393,6 +406,13 @@ impl Study {
                 }
                 self.hybrid_bearing(d).validate().map_err(|e| StudyError::Parse { file: file.to_string(), message: format!("hybrid design '{}': {e}", d.layout) })?;
             }
+        }
+        if self.machine.speed_control == SpeedControl::Drive && self.mechanism().drive == crate::mechanism::Drive::ConstantSpeed {
+            return Err(range(
+                "machine.speed_control",
+                "\"drive\"".into(),
+                "\"prescribed\", or \"drive\" with a mechanism whose drive is a motor curve or a torque (the compressor preset has one)",
+            ));
         }
         if let Some(m) = &self.machine.mechanism {
             m.validate().map_err(|e| StudyError::Parse { file: file.to_string(), message: format!("machine.mechanism: {e}") })?;
