@@ -70,3 +70,87 @@ fn bundled_studies_validate() {
         oilfilm::study::Study::from_file(std::path::Path::new(&p)).unwrap_or_else(|e| panic!("{f}: {e}"));
     }
 }
+
+const HYBRID: &str = r#"
+[study]
+name = "hyb"
+[machine]
+preset = "compressor"
+speed_rpm = 2980
+[bearing]
+radius_m = 0.008
+width_m = 0.012
+clearance_m = 15e-6
+viscosity_pa_s = 0.005
+[film]
+grid = "60x13"
+[integration]
+steps_per_cycle = 360
+[hybrid]
+land_ratio = 0.2
+orifice_diameter_m = 1.5e-3
+orifice_length_m = 20e-3
+cases = [ { name = "c", table_6_2 = "c" }, { name = "e", table_6_2 = "e" } ]
+"#;
+
+fn f64_col(df: &DataFrame, c: &str) -> Vec<f64> {
+    df.column(c).unwrap().f64().unwrap().into_no_null_iter().collect()
+}
+
+/// Thesis §6.1.2 findings we reproduce: every Table 6.2 case beats the conventional
+/// bearing on lowest h_min and friction power, and p_max of (c) and (e) is set by the
+/// injection pressure (3.0 and 2.8 MPa).
+#[test]
+fn compressor_hybrid_cases_beat_conventional_and_pmax_is_the_injection_pressure() {
+    let dir = std::env::temp_dir().join(format!("oilfilm-hyb-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let study = dir.join("hyb.toml");
+    std::fs::write(&study, HYBRID).unwrap();
+    let out = dir.join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = read(&out.join("summary.parquet"));
+    let layout: Vec<String> = s.column("layout").unwrap().str().unwrap().into_iter().map(|x| x.unwrap_or_default().to_string()).collect();
+    assert_eq!(layout, ["conventional", "c", "e"]);
+    let h = f64_col(&s, "h_min_um");
+    let w = f64_col(&s, "friction_power_w");
+    let p = f64_col(&s, "p_max_mpa");
+    let saving = f64_col(&s, "power_saving_w");
+    let gain = f64_col(&s, "h_min_gain_pct");
+    println!("h_min {h:?} friction {w:?} p_max {p:?} saving {saving:?}");
+    for i in 1..3 {
+        assert!(h[i] > h[0], "{} h_min {} ≤ conventional {}", layout[i], h[i], h[0]);
+        assert!(w[i] < w[0], "{} friction {} ≥ conventional {}", layout[i], w[i], w[0]);
+        assert!(gain[i] > 0.0);
+    }
+    assert!((p[1] - 3.0).abs() < 0.01, "p_max(c) = {}", p[1]);
+    assert!((p[2] - 2.8).abs() < 0.01, "p_max(e) = {}", p[2]);
+    assert_eq!(saving[0], 0.0);
+    let t = read(&out.join("timeseries.parquet"));
+    for c in ["p_inj_mpa_0", "q_inj_lpm_0", "injection_power_w", "speed_rpm"] {
+        assert!(t.column(c).is_ok(), "timeseries lacks {c}");
+    }
+}
+
+#[test]
+fn hybrid_validation_names_the_field() {
+    let bad = HYBRID.replace("land_ratio = 0.2", "land_ratio = 0.7");
+    let e = oilfilm::study::Study::from_str_named(&bad, "hyb.toml").unwrap_err().to_string();
+    assert!(e.contains("hybrid.land_ratio = 0.7 is out of range: 0 < land_ratio < 0.5"), "{e}");
+}
+
+/// The compressor's crank follows its motor curve (Fig. 6.3): the speed varies over the
+/// cycle, settles periodically near the 2980 rpm operating point.
+#[test]
+fn compressor_on_its_motor_curve_settles_near_the_operating_speed() {
+    let text = HYBRID.split("[hybrid]").next().unwrap().replace("speed_rpm = 2980", "speed_rpm = 2980\nspeed_control = \"drive\"");
+    let study = oilfilm::study::Study::from_str_named(&text, "motor.toml").unwrap();
+    let outcomes = oilfilm::runner::run_all(&study);
+    let c = outcomes[0].result.as_ref().unwrap();
+    let rpm: Vec<f64> = c.samples.iter().map(|s| s.speed_rad_s * 60.0 / (2.0 * std::f64::consts::PI)).collect();
+    let (lo, hi) = rpm.iter().fold((f64::INFINITY, 0.0f64), |a, &v| (a.0.min(v), a.1.max(v)));
+    let mean = rpm.iter().sum::<f64>() / rpm.len() as f64;
+    println!("motor-driven speed: mean {mean:.1} rpm, {lo:.1}…{hi:.1}");
+    assert!(hi > lo, "speed must vary over the cycle");
+    assert!((mean - 2980.0).abs() < 60.0, "mean speed {mean}");
+}
