@@ -30,6 +30,7 @@ pub mod loads;
 pub mod mechanism;
 pub mod cycle;
 pub mod rotor;
+pub mod plot;
 pub mod results;
 pub mod runner;
 pub mod study;

@@ -24,6 +24,61 @@ enum Command {
         /// Study file (TOML).
         study: std::path::PathBuf,
     },
+    /// Plot a results directory: orbit | hmin | pmax | forces | power | injector | pressure | sweep.
+    Plot(PlotArgs),
+    /// Self-contained HTML report of a results directory (index.html with PNGs beside it).
+    Report(ReportArgs),
+}
+
+#[derive(Parser)]
+struct PlotArgs {
+    /// Results directory of `oilfilm run`.
+    dir: std::path::PathBuf,
+    /// orbit | hmin | pmax | forces | power | injector | pressure | sweep.
+    #[arg(long)]
+    kind: oilfilm::plot::PlotKind,
+    /// Candidate id(s) to overlay (default: all, or the best six of a large sweep).
+    #[arg(long = "candidate", num_args = 1..)]
+    candidates: Vec<i64>,
+    /// Output file, .png or .svg (default: <dir>/<kind>.png).
+    #[arg(short = 'o', long)]
+    out: Option<std::path::PathBuf>,
+    #[arg(long, default_value_t = 1200)]
+    width: u32,
+    #[arg(long, default_value_t = 800)]
+    height: u32,
+    /// sweep: summary column on the x axis (a design parameter).
+    #[arg(long)]
+    x: Option<String>,
+    /// pressure: crank angle of the field, ° (default: that of the candidate's p_max).
+    #[arg(long)]
+    crank_deg: Option<f64>,
+}
+
+#[derive(Parser)]
+struct ReportArgs {
+    /// Results directory of `oilfilm run`.
+    dir: std::path::PathBuf,
+    /// Output directory (default: <dir>/report).
+    #[arg(short = 'o', long)]
+    out: Option<std::path::PathBuf>,
+    /// Rows of the ranked table.
+    #[arg(long, default_value_t = 10)]
+    top: usize,
+}
+
+fn run_plot(a: PlotArgs) -> Result<()> {
+    let req = oilfilm::plot::PlotRequest { kind: a.kind, candidates: a.candidates, out: a.out, width: a.width, height: a.height, x: a.x, crank_deg: a.crank_deg };
+    let out = oilfilm::plot::plot(&a.dir, &req)?;
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+fn run_report(a: ReportArgs) -> Result<()> {
+    let out = a.out.unwrap_or_else(|| a.dir.join("report"));
+    let page = oilfilm::plot::report(&a.dir, &out, a.top)?;
+    println!("wrote {}", page.display());
+    Ok(())
 }
 
 #[derive(Parser)]
@@ -190,6 +245,8 @@ fn main() {
     let r = match cli.command {
         Command::Static(a) => run_static(a),
         Command::Run(a) => run_study(a),
+        Command::Plot(a) => run_plot(a),
+        Command::Report(a) => run_report(a),
         Command::Validate { study } => oilfilm::study::Study::from_file(&study).map(|s| {
             println!("{}: ok — {} case(s)", study.display(), oilfilm::runner::cases(&s).len());
         }).map_err(Into::into),

@@ -1,0 +1,324 @@
+//! `oilfilm plot` and `oilfilm report`: every plot kind renders an image of the requested
+//! size from the results of a tiny study run here; bad requests fail with a clear message.
+use oilfilm::plot::{render_pressure_field, render_sweep, OrificeMark, NO_FIELDS};
+use oilfilm::results::{to_frame, write_parquet, Row};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+const STUDY: &str = r#"
+[study]
+name = "mini"
+[machine]
+preset = "engine"
+speed_rpm = [2400, 3000]
+[bearing]
+radius_m = 0.030
+width_m = 0.045
+clearance_m = 30e-6
+viscosity_pa_s = 0.005
+[film]
+model = "finite"
+grid = "40x9"
+[integration]
+steps_per_cycle = 360
+"#;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("oilfilm-plot-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn oilfilm(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(args).output().unwrap()
+}
+
+/// Results of the tiny study, run once for all tests.
+fn results() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let d = tmp("run");
+        let study = d.join("mini.toml");
+        std::fs::write(&study, STUDY).unwrap();
+        let out = d.join("out");
+        let o = oilfilm(&["run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        out
+    })
+}
+
+fn png_size(path: &Path) -> (u32, u32) {
+    let b = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert_eq!(&b[..8], b"\x89PNG\r\n\x1a\n", "{} is not a PNG", path.display());
+    assert_eq!(&b[12..16], b"IHDR");
+    let be = |i: usize| u32::from_be_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+    (be(16), be(20))
+}
+
+/// A PNG that is not blank: decodes to more than a handful of distinct colours is more than
+/// we can check without a decoder, so check that it is larger than an empty white image.
+fn assert_png(path: &Path, w: u32, h: u32) {
+    assert_eq!(png_size(path), (w, h), "{}", path.display());
+    let len = std::fs::metadata(path).unwrap().len();
+    assert!(len > 8_000, "{} is only {len} bytes: blank?", path.display());
+}
+
+fn ok(o: &Output) {
+    assert!(o.status.success(), "stdout: {}\nstderr: {}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+}
+
+fn fails_with(o: &Output, needles: &[&str]) {
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "expected failure, got success; stderr: {e}");
+    for n in needles {
+        assert!(e.contains(n), "stderr lacks {n:?}: {e}");
+    }
+    assert!(!e.contains("panicked"), "{e}");
+}
+
+#[test]
+fn every_time_series_kind_renders_png_of_requested_size() {
+    let dir = results();
+    let out = tmp("kinds");
+    for kind in ["orbit", "hmin", "pmax", "forces", "power"] {
+        let f = out.join(format!("{kind}.png"));
+        ok(&oilfilm(&["plot", dir.to_str().unwrap(), "--kind", kind, "-o", f.to_str().unwrap(), "--width", "640", "--height", "480"]));
+        assert_png(&f, 640, 480);
+    }
+}
+
+#[test]
+fn default_output_is_dir_kind_png_and_size_1200x800() {
+    let d = tmp("default");
+    for f in ["summary.parquet", "timeseries.parquet"] {
+        std::fs::copy(results().join(f), d.join(f)).unwrap();
+    }
+    let o = oilfilm(&["plot", d.to_str().unwrap(), "--kind", "hmin"]);
+    ok(&o);
+    assert_png(&d.join("hmin.png"), 1200, 800);
+}
+
+#[test]
+fn svg_output_carries_axis_labels_and_legend() {
+    let f = tmp("svg").join("orbit.svg");
+    ok(&oilfilm(&["plot", results().to_str().unwrap(), "--kind", "orbit", "--candidate", "0", "1", "-o", f.to_str().unwrap(), "--width", "900", "--height", "700"]));
+    let s = std::fs::read_to_string(&f).unwrap();
+    assert!(s.contains("width=\"900\"") && s.contains("height=\"700\""), "{}", &s[..300.min(s.len())]);
+    for t in ["x, µm", "y, µm", "mini 2400 rpm", "mini 3000 rpm", "clearance circle, c = 30.0 µm", "90°", "630°"] {
+        assert!(s.contains(t), "SVG lacks {t:?}");
+    }
+    let f = tmp("svg").join("hmin.svg");
+    ok(&oilfilm(&["plot", results().to_str().unwrap(), "--kind", "hmin", "-o", f.to_str().unwrap()]));
+    let s = std::fs::read_to_string(&f).unwrap();
+    for t in ["crank angle θc, °", "h_min, µm", "720"] {
+        assert!(s.contains(t), "SVG lacks {t:?}");
+    }
+}
+
+#[test]
+fn unknown_candidate_is_a_clear_error() {
+    let f = tmp("bad").join("x.png");
+    let o = oilfilm(&["plot", results().to_str().unwrap(), "--kind", "hmin", "--candidate", "7", "-o", f.to_str().unwrap()]);
+    fails_with(&o, &["unknown candidate id 7", "0, 1"]);
+    assert!(!f.exists());
+}
+
+#[test]
+fn injector_without_injector_columns_names_them() {
+    let o = oilfilm(&["plot", results().to_str().unwrap(), "--kind", "injector", "-o", tmp("bad").join("i.png").to_str().unwrap()]);
+    fails_with(&o, &["plot 'injector' needs column(s)", "needle_lift_um", "piezo_disp_um", "p_inj_mpa_<row>", "timeseries.parquet"]);
+}
+
+#[test]
+fn pressure_without_fields_says_so() {
+    let o = oilfilm(&["plot", results().to_str().unwrap(), "--kind", "pressure", "-o", tmp("bad").join("p.png").to_str().unwrap()]);
+    fails_with(&o, &[NO_FIELDS, "fields.parquet"]);
+}
+
+#[test]
+fn sweep_without_power_saving_names_the_column() {
+    let o = oilfilm(&["plot", results().to_str().unwrap(), "--kind", "sweep", "--x", "speed_rpm", "-o", tmp("bad").join("s.png").to_str().unwrap()]);
+    fails_with(&o, &["plot 'sweep' needs column(s) power_saving_w", "summary.parquet"]);
+}
+
+#[test]
+fn other_bad_requests() {
+    let d = results().to_str().unwrap();
+    fails_with(&oilfilm(&["plot", d, "--kind", "hmin", "-o", tmp("bad").join("x.jpg").to_str().unwrap()]), &["unsupported output format"]);
+    fails_with(&oilfilm(&["plot", d, "--kind", "waterfall"]), &["unknown plot kind 'waterfall'"]);
+    fails_with(&oilfilm(&["plot", d, "--kind", "hmin", "--width", "5", "-o", tmp("bad").join("x.png").to_str().unwrap()]), &["out of range"]);
+    let empty = tmp("empty");
+    fails_with(&oilfilm(&["plot", empty.to_str().unwrap(), "--kind", "hmin"]), &["summary.parquet: not found"]);
+    fails_with(&oilfilm(&["report", empty.to_str().unwrap()]), &["summary.parquet: not found"]);
+}
+
+/// A synthetic (Θ, z) field: a positive pressure lobe and an injection peak.
+fn synthetic_field(nt: usize, nz: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let theta: Vec<f64> = (0..nt).map(|j| 360.0 * j as f64 / (nt - 1) as f64).collect();
+    let z: Vec<f64> = (0..nz).map(|k| 45.0 * k as f64 / (nz - 1) as f64).collect();
+    let mut p = vec![0.0; nt * nz];
+    for k in 0..nz {
+        for j in 0..nt {
+            let axial = (std::f64::consts::PI * z[k] / 45.0).sin();
+            let lobe = ((theta[j] - 200.0).to_radians().cos()).max(0.0).powi(3);
+            let jet = 5.0 * (-((theta[j] - 90.0) / 8.0).powi(2) - ((z[k] - 22.5) / 4.0).powi(2)).exp();
+            p[k * nt + j] = 40.0 * axial * lobe + jet;
+        }
+    }
+    (theta, z, p)
+}
+
+#[test]
+fn pressure_field_renderer_draws_map_colour_bar_and_orifices() {
+    let (t, z, p) = synthetic_field(91, 21);
+    let orifices = [OrificeMark { theta_deg: 90.0, z_mm: 22.5, diameter_mm: 3.0 }];
+    let d = tmp("field");
+    let f = d.join("field.png");
+    render_pressure_field(&t, &z, &p, &orifices, "synthetic field", &f, 1000, 600).unwrap();
+    assert_png(&f, 1000, 600);
+    let s = d.join("field.svg");
+    render_pressure_field(&t, &z, &p, &orifices, "synthetic field", &s, 1000, 600).unwrap();
+    let svg = std::fs::read_to_string(&s).unwrap();
+    for needle in ["bearing angle Θ, °", "axial position z, mm", "p, MPa", "injection orifice", "synthetic field"] {
+        assert!(svg.contains(needle), "SVG lacks {needle:?}");
+    }
+    // Wrong shape: a clear error, no file.
+    let e = render_pressure_field(&t, &z, &p[1..], &orifices, "bad", &d.join("bad.png"), 600, 400).unwrap_err().to_string();
+    assert!(e.contains("expected n_theta·n_z = 91·21"), "{e}");
+    assert!(!d.join("bad.png").exists());
+}
+
+#[test]
+fn pressure_kind_reads_fields_parquet_and_orifices_from_the_study() {
+    let (t, z, p) = synthetic_field(40, 9);
+    let d = tmp("fields");
+    for f in ["summary.parquet", "timeseries.parquet"] {
+        std::fs::copy(results().join(f), d.join(f)).unwrap();
+    }
+    let mut rows = vec![];
+    for crank in [360.0, 370.0] {
+        for k in 0..z.len() {
+            for j in 0..t.len() {
+                let mut r = Row::new();
+                r.set("candidate_id", 1usize).set("crank_deg", crank).set("theta_deg", t[j]).set("z_mm", z[k]).set("p_mpa", p[k * t.len() + j] * crank / 360.0);
+                rows.push(r);
+            }
+        }
+    }
+    write_parquet(&d.join("fields.parquet"), &mut to_frame(&rows).unwrap(), &[]).unwrap();
+    let f = d.join("p.svg");
+    ok(&oilfilm(&["plot", d.to_str().unwrap(), "--kind", "pressure", "--candidate", "1", "--crank-deg", "369", "-o", f.to_str().unwrap()]));
+    let svg = std::fs::read_to_string(&f).unwrap();
+    assert!(svg.contains("mini 3000 rpm at θc = 370.0°"), "title names candidate and crank angle");
+    let f = d.join("p.png");
+    ok(&oilfilm(&["plot", d.to_str().unwrap(), "--kind", "pressure", "--candidate", "1", "-o", f.to_str().unwrap(), "--width", "800", "--height", "500"]));
+    assert_png(&f, 800, 500);
+    // No field for candidate 0.
+    fails_with(&oilfilm(&["plot", d.to_str().unwrap(), "--kind", "pressure", "--candidate", "0", "-o", f.to_str().unwrap()]), &["candidate 0", "no pressure field"]);
+}
+
+/// A synthetic results directory with the columns later issues add: injector signals,
+/// injection power, layouts and power savings.
+fn synthetic_sweep_dir() -> PathBuf {
+    let d = tmp("sweep-dir");
+    let mut summary = vec![];
+    let mut ts = vec![];
+    for id in 0..12usize {
+        let layout = if id == 0 { "conventional" } else if id % 2 == 0 { "row_a" } else { "row_b" };
+        let angle = 30.0 * id as f64;
+        let saving = if id == 0 { 0.0 } else { 40.0 * (angle.to_radians() * 0.5).sin() + id as f64 };
+        let h = 3.0 + 0.25 * id as f64 - 0.01 * saving;
+        let mut r = Row::new();
+        r.set("candidate_id", id).set("label", format!("cand {id}")).set("speed_rpm", 3000.0).set("status", "ok").set("error", "");
+        r.set("h_min_um", h).set("h_min_crank_deg", 650.0).set("p_max_mpa", 50.0).set("p_max_crank_deg", 370.0).set("friction_power_w", 170.0 - saving);
+        r.set("layout", layout).set("rule", if id == 0 { "none" } else { "rule_3" }).set("orifice_angle_deg", angle).set("power_saving_w", saving).set("power_saving_pct", saving / 1.7);
+        summary.push(r);
+        for s in 0..360 {
+            let c = 2.0 * s as f64;
+            let t = c.to_radians();
+            let mut r = Row::new();
+            r.set("candidate_id", id).set("crank_deg", c).set("x_um", 20.0 * t.cos()).set("y_um", 15.0 * (t * 0.5).sin()).set("eccentricity_ratio", 0.5).set("attitude_deg", 0.0);
+            r.set("h_min_um", 15.0).set("p_max_mpa", 10.0 + 5.0 * t.sin()).set("film_force_x_n", 1000.0 * t.cos()).set("film_force_y_n", 500.0 * t.sin()).set("film_force_n", 1000.0);
+            r.set("friction_power_w", 150.0 + 10.0 * t.sin()).set("cylinder_pressure_mpa", 1.0).set("injection_power_w", 5.0 + t.cos());
+            r.set("needle_lift_um", (50.0 * t.sin()).max(0.0)).set("piezo_disp_um", (20.0 * t.sin()).max(0.0));
+            r.set("p_inj_mpa_0", 8.0 + t.sin()).set("p_inj_mpa_1", 6.0 + t.cos()).set("q_inj_lpm_0", 0.1).set("q_inj_lpm_1", 0.05);
+            ts.push(r);
+        }
+    }
+    write_parquet(&d.join("summary.parquet"), &mut to_frame(&summary).unwrap(), &[]).unwrap();
+    write_parquet(&d.join("timeseries.parquet"), &mut to_frame(&ts).unwrap(), &[]).unwrap();
+    d
+}
+
+#[test]
+fn later_columns_injector_power_sweep_and_report() {
+    let d = synthetic_sweep_dir();
+    let out = tmp("sweep-out");
+    for (kind, extra) in [("injector", vec!["--candidate", "3", "4"]), ("power", vec!["--candidate", "3"]), ("sweep", vec!["--x", "orifice_angle_deg"])] {
+        let f = out.join(format!("{kind}.svg"));
+        let mut args = vec!["plot", d.to_str().unwrap(), "--kind", kind, "-o", f.to_str().unwrap()];
+        args.extend(extra);
+        ok(&oilfilm(&args));
+        let svg = std::fs::read_to_string(&f).unwrap();
+        let want: &[&str] = match kind {
+            "injector" => &["needle lift, µm", "piezo stroke, µm", "p_inj, MPa", "Q_inj, l/min", "cand 3, orifice row 1"],
+            "power" => &["friction power, W", "injection power, W"],
+            _ => &["orifice angle, °", "power saving, W", "lowest h_min over the cycle, µm", "Pareto front", "row_a", "conventional"],
+        };
+        for w in want {
+            assert!(svg.contains(w), "{kind}: SVG lacks {w:?}");
+        }
+    }
+    let f = out.join("sweep.png");
+    ok(&oilfilm(&["plot", d.to_str().unwrap(), "--kind", "sweep", "--x", "orifice_angle_deg", "-o", f.to_str().unwrap()]));
+    assert_png(&f, 1200, 800);
+    fails_with(&oilfilm(&["plot", d.to_str().unwrap(), "--kind", "sweep", "-o", f.to_str().unwrap()]), &["needs --x", "orifice_angle_deg"]);
+    fails_with(&oilfilm(&["plot", d.to_str().unwrap(), "--kind", "sweep", "--x", "layout", "-o", f.to_str().unwrap()]), &["not numeric"]);
+    fails_with(&oilfilm(&["plot", d.to_str().unwrap(), "--kind", "sweep", "--x", "gap", "-o", f.to_str().unwrap()]), &["needs column(s) gap"]);
+
+    // Report: ranked by power saving, the best three plus the conventional baseline.
+    let rep = tmp("sweep-report");
+    ok(&oilfilm(&["report", d.to_str().unwrap(), "-o", rep.to_str().unwrap(), "--top", "5"]));
+    let html = std::fs::read_to_string(rep.join("index.html")).unwrap();
+    assert!(html.contains("Ranked by power saving"), "{html}");
+    assert_eq!(html.matches("<tr").count(), 1 + 5, "header + 5 rows");
+    assert!(html.contains("including the conventional baseline") && html.contains("#0 cand 0"), "{html}");
+    for k in ["orbit", "hmin", "pmax", "forces", "power", "injector", "sweep"] {
+        assert!(html.contains(&format!("<img src=\"{k}.png\"")), "report lacks {k}");
+        assert_eq!(png_size(&rep.join(format!("{k}.png"))), (1200, 800));
+    }
+}
+
+#[test]
+fn report_of_a_run_ranks_by_h_min_and_embeds_standard_plots() {
+    let rep = tmp("report");
+    let o = oilfilm(&["report", results().to_str().unwrap(), "-o", rep.to_str().unwrap()]);
+    ok(&o);
+    let html = std::fs::read_to_string(rep.join("index.html")).unwrap();
+    assert!(html.starts_with("<!DOCTYPE html>"));
+    assert!(html.contains("Ranked by lowest film thickness"), "{html}");
+    assert!(html.contains("mini 2400 rpm") && html.contains("mini 3000 rpm"));
+    for k in ["orbit", "hmin", "pmax", "forces", "power"] {
+        assert!(html.contains(&format!("<img src=\"{k}.png\"")), "report lacks {k}");
+        assert_png(&rep.join(format!("{k}.png")), 1200, 800);
+    }
+    assert!(!html.contains("injector.png") && !html.contains("sweep.png"));
+}
+
+#[test]
+fn sweep_renderer_from_a_data_frame() {
+    let mut rows = vec![];
+    for i in 0..20usize {
+        let mut r = Row::new();
+        let x = i as f64;
+        r.set("candidate_id", i).set("label", format!("c{i}")).set("status", "ok").set("h_min_um", 2.0 + (x * 0.7).sin() + 0.1 * x).set("power_saving_w", 30.0 * (x * 0.3).cos().abs()).set("injection_pressure_mpa", 2.0 + x);
+        rows.push(r);
+    }
+    let df = to_frame(&rows).unwrap();
+    let f = tmp("sweep-df").join("s.png");
+    render_sweep(&df, "injection_pressure_mpa", "synthetic sweep", &f, 1000, 500).unwrap();
+    assert_png(&f, 1000, 500);
+    let e = render_sweep(&df, "nope", "x", &f, 1000, 500).unwrap_err().to_string();
+    assert!(e.contains("nope") && e.contains("injection_pressure_mpa"), "{e}");
+}
