@@ -231,7 +231,10 @@ pub fn write_results(study: &Study, outcomes: &[CaseOutcome], out: &Path) -> Res
         ("study_toml".to_string(), study.source.as_ref().map(|s| s.1.clone()).unwrap_or_default()),
     ];
     let mut rows: Vec<Row> = outcomes.iter().map(|o| summary_row(study, o)).collect();
-    add_power_saving(&mut rows);
+    // Power-saving columns only where there are designs to compare with a baseline.
+    if study.hybrid.is_some() {
+        add_power_saving(&mut rows);
+    }
     write_parquet(&out.join("summary.parquet"), &mut to_frame(&rows)?, &meta)?;
     if study.output.timeseries {
         let ts: Vec<Row> = outcomes.iter().flat_map(|o| timeseries_rows(study, o)).collect();

@@ -110,7 +110,8 @@ fn compressor_hybrid_cases_beat_conventional_and_pmax_is_the_injection_pressure(
     let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s = read(&out.join("summary.parquet"));
-    let layout: Vec<String> = s.column("layout").unwrap().str().unwrap().into_iter().map(|x| x.unwrap_or_default().to_string()).collect();
+    let lc = s.column("layout").unwrap().str().unwrap().clone();
+    let layout: Vec<String> = (0..lc.len()).map(|i| lc.get(i).unwrap_or_default().to_string()).collect();
     assert_eq!(layout, ["conventional", "c", "e"]);
     let h = f64_col(&s, "h_min_um");
     let w = f64_col(&s, "friction_power_w");

@@ -40,8 +40,16 @@ pub struct SorInfo {
     pub omega: f64,
 }
 
-/// Estimated optimal ω for a stencil (see module docs).
+/// Estimated optimal ω for a stencil (see module docs): the mean of the columns' local
+/// Jacobi factors.
 pub fn auto_omega(s: &Stencil) -> f64 {
+    omega_estimate(s, false)
+}
+
+/// Young's ω from the columns' local lowest-mode Jacobi factors, reduced by their mean
+/// (`use_max = false`, the CPU default) or their maximum (larger ω; the GPU's f32
+/// stopping test was validated with it).
+pub fn omega_estimate(s: &Stencil, use_max: bool) -> f64 {
     let kmid = s.nz / 2;
     let ct = if s.cut.is_some() { (PI / s.nt as f64).cos() } else { 1.0 };
     let cz = (PI / (s.nz - 1) as f64).cos();
@@ -49,9 +57,12 @@ pub fn auto_omega(s: &Stencil) -> f64 {
     for j in 0..s.nt {
         let at = s.wz[kmid] * (s.ae[j] + s.aw[j]);
         let az = s.wth[j] * s.h3[j] * (s.an[kmid] + s.as_[kmid]);
-        rho += (at * ct + az * cz) / (at + az);
+        let r = (at * ct + az * cz) / (at + az);
+        rho = if use_max { rho.max(r) } else { rho + r };
     }
-    rho /= s.nt as f64;
+    if !use_max {
+        rho /= s.nt as f64;
+    }
     let w = 2.0 / (1.0 + (1.0 - rho * rho).max(0.0).sqrt());
     match s.cavitation {
         Cavitation::Gumbel => w.min(1.98),

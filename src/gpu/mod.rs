@@ -72,20 +72,7 @@ use wgpu::util::DeviceExt;
 /// this larger ω; with the mean-based ω it stopped some slowly converging grids early
 /// (2e-3 force error on one random hybrid case).
 fn gpu_omega(s: &Stencil) -> f64 {
-    let kmid = s.nz / 2;
-    let ct = if s.cut.is_some() { (PI / s.nt as f64).cos() } else { 1.0 };
-    let cz = (PI / (s.nz - 1) as f64).cos();
-    let mut rho: f64 = 0.0;
-    for j in 0..s.nt {
-        let at = s.wz[kmid] * (s.ae[j] + s.aw[j]);
-        let az = s.wth[j] * s.h3[j] * (s.an[kmid] + s.as_[kmid]);
-        rho = rho.max((at * ct + az * cz) / (at + az));
-    }
-    let w = 2.0 / (1.0 + (1.0 - rho * rho).max(0.0).sqrt());
-    match s.cavitation {
-        Cavitation::Gumbel => w.min(1.98),
-        Cavitation::Reynolds => w.min(1.9),
-    }
+    crate::backend::sor::omega_estimate(s, true)
 }
 
 /// Workgroup memory the SOR shader declares (bytes, rounded up).
