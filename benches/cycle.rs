@@ -39,5 +39,10 @@ fn engine(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, engine);
+// No HTML plots: criterion's plotters backend needs system fonts, which a fresh machine lacks.
+criterion_group! {
+    name = benches;
+    config = Criterion::default().without_plots();
+    targets = engine
+}
 criterion_main!(benches);

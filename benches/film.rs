@@ -105,5 +105,10 @@ fn batch(c: &mut Criterion) {
 
 type Solver = fn(&Stencil, &mut [f64], &SolverParams) -> Result<oilfilm::backend::sor::SorInfo, FilmError>;
 
-criterion_group!(benches, single, batch);
+// No HTML plots: criterion's plotters backend needs system fonts, which a fresh machine lacks.
+criterion_group! {
+    name = benches;
+    config = Criterion::default().without_plots();
+    targets = single, batch
+}
 criterion_main!(benches);
