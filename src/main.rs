@@ -19,6 +19,24 @@ enum Command {
     /// Run every case of a study: coupled machine cycles to a periodic orbit; writes
     /// <out>/summary.parquet and <out>/timeseries.parquet.
     Run(RunArgs),
+    /// Ranked table of one or many result directories (best first).
+    Rank {
+        /// Result directories or summary.parquet files.
+        #[arg(required = true)]
+        results: Vec<std::path::PathBuf>,
+        /// Column to rank by (default: power_saving_w when present, else h_min_um).
+        #[arg(long)]
+        by: Option<String>,
+        /// Rank ascending (smallest first).
+        #[arg(long)]
+        ascending: bool,
+        /// Rows to show.
+        #[arg(long)]
+        top: Option<usize>,
+        /// Filter, e.g. "h_min_um > 6 and status == ok".
+        #[arg(long)]
+        filter: Option<String>,
+    },
     /// Check a study file without running it.
     Validate {
         /// Study file (TOML).
@@ -267,6 +285,17 @@ fn main() {
         Command::Run(a) => run_study(a),
         Command::Plot(a) => run_plot(a),
         Command::Report(a) => run_report(a),
+        Command::Rank { results, by, ascending, top, filter } => (|| -> Result<()> {
+            let mut lf = oilfilm::results::scan_summaries(&results)?;
+            let names: Vec<String> = lf.collect_schema().map_err(|e| anyhow::anyhow!("{e}"))?.iter_names().map(|n| n.to_string()).collect();
+            let by = by.unwrap_or_else(|| if names.iter().any(|n| n == "power_saving_w") { "power_saving_w".into() } else { "h_min_um".into() });
+            if !names.contains(&by) {
+                bail!("--by {by}: no such column (columns: {})", names.join(", "));
+            }
+            let df = oilfilm::results::rank(lf, &by, ascending, filter.as_deref(), top)?;
+            println!("{df}");
+            Ok(())
+        })(),
         Command::Validate { study } => oilfilm::study::Study::from_file(&study).map(|s| {
             println!("{}: ok — {} case(s)", study.display(), oilfilm::runner::cases(&s).len());
         }).map_err(Into::into),

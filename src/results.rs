@@ -143,3 +143,69 @@ pub fn read_parquet(path: &Path) -> Result<DataFrame, ResultsError> {
     let f = File::open(path).map_err(|source| ResultsError::Io { path: path.to_path_buf(), source })?;
     ParquetReader::new(f).finish().map_err(|source| ResultsError::Polars { path: path.to_path_buf(), source })
 }
+
+/// The summaries of one or many result directories (or summary files) as one LazyFrame.
+pub fn scan_summaries(paths: &[PathBuf]) -> Result<LazyFrame, ResultsError> {
+    let mut frames = vec![];
+    for p in paths {
+        let f = if p.is_dir() { p.join("summary.parquet") } else { p.clone() };
+        frames.push(read_parquet(&f)?);
+    }
+    let mut it = frames.into_iter();
+    let mut df = it.next().ok_or_else(|| ResultsError::Shape("no result directory given".into()))?;
+    for other in it {
+        df.vstack_mut(&other).map_err(|e| ResultsError::Shape(format!("summaries do not share columns: {e}")))?;
+    }
+    Ok(df.lazy())
+}
+
+/// Parses a filter such as `h_min_um > 6 and status == "ok"`: comparisons of a column with
+/// a number or a quoted string, joined by `and`.
+pub fn parse_filter(text: &str) -> Result<Expr, ResultsError> {
+    let mut out: Option<Expr> = None;
+    for clause in text.split(" and ") {
+        let clause = clause.trim();
+        let op = ["<=", ">=", "==", "!=", "<", ">"]
+            .into_iter()
+            .find(|op| clause.contains(op))
+            .ok_or_else(|| ResultsError::Shape(format!("filter '{clause}': expected <column> <op> <value> with op one of < <= > >= == !=")))?;
+        let (name, value) = clause.split_once(op).expect("op found above");
+        let (name, value) = (name.trim(), value.trim());
+        if name.is_empty() || value.is_empty() {
+            return Err(ResultsError::Shape(format!("filter '{clause}': expected <column> <op> <value>")));
+        }
+        let rhs = if let Ok(v) = value.parse::<f64>() { lit(v) } else { lit(value.trim_matches('"').trim_matches('\'').to_string()) };
+        let c = col(name);
+        let e = match op {
+            "<=" => c.lt_eq(rhs),
+            ">=" => c.gt_eq(rhs),
+            "==" => c.eq(rhs),
+            "!=" => c.neq(rhs),
+            "<" => c.lt(rhs),
+            _ => c.gt(rhs),
+        };
+        out = Some(match out {
+            Some(prev) => prev.and(e),
+            None => e,
+        });
+    }
+    out.ok_or_else(|| ResultsError::Shape("empty filter".into()))
+}
+
+/// Ranks summaries: optional filter, sort by `by` (descending unless `ascending`), top N, and
+/// a 1-based `rank` column.
+pub fn rank(lf: LazyFrame, by: &str, ascending: bool, filter: Option<&str>, top: Option<usize>) -> Result<DataFrame, ResultsError> {
+    let mut lf = lf;
+    if let Some(f) = filter {
+        lf = lf.filter(parse_filter(f)?);
+    }
+    lf = lf.sort([by], SortMultipleOptions::default().with_order_descending(!ascending).with_nulls_last(true));
+    if let Some(n) = top {
+        lf = lf.limit(n as IdxSize);
+    }
+    let df = lf.collect().map_err(|e| ResultsError::Shape(e.to_string()))?;
+    let n = df.height();
+    let mut df = df;
+    df.insert_column(0, Column::new("rank".into(), (1..=n as i64).collect::<Vec<i64>>())).map_err(|e| ResultsError::Shape(e.to_string()))?;
+    Ok(df)
+}

@@ -155,3 +155,32 @@ fn compressor_on_its_motor_curve_settles_near_the_operating_speed() {
     assert!(hi > lo, "speed must vary over the cycle");
     assert!((mean - 2980.0).abs() < 60.0, "mean speed {mean}");
 }
+
+#[test]
+fn rank_orders_filters_and_reports_bad_requests() {
+    let dir = std::env::temp_dir().join(format!("oilfilm-rank-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let study = dir.join("hyb.toml");
+    std::fs::write(&study, HYBRID).unwrap();
+    let out = dir.join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // Library API: the ranking is by power saving, best first, with a rank column.
+    let lf = oilfilm::results::scan_summaries(&[out.clone()]).unwrap();
+    let df = oilfilm::results::rank(lf, "power_saving_w", false, Some("status == ok"), None).unwrap();
+    let ps = f64_col(&df, "power_saving_w");
+    assert!(ps.windows(2).all(|w| w[0] >= w[1]), "{ps:?}");
+    assert_eq!(df.column("rank").unwrap().i64().unwrap().get(0), Some(1));
+    // Filter keeps only the thick films.
+    let lf = oilfilm::results::scan_summaries(&[out.clone()]).unwrap();
+    let h0 = f64_col(&read(&out.join("summary.parquet")), "h_min_um")[0];
+    let df = oilfilm::results::rank(lf, "h_min_um", false, Some(&format!("h_min_um > {h0}")), None).unwrap();
+    assert!(f64_col(&df, "h_min_um").iter().all(|&h| h > h0));
+    // CLI: top 1 prints a table; unknown column and malformed filter fail clearly.
+    let ok = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["rank", out.to_str().unwrap(), "--top", "1"]).output().unwrap();
+    assert!(ok.status.success() && String::from_utf8_lossy(&ok.stdout).contains("shape: (1,"), "{}", String::from_utf8_lossy(&ok.stderr));
+    let bad = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["rank", out.to_str().unwrap(), "--by", "nope"]).output().unwrap();
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("--by nope: no such column"));
+    let bad = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["rank", out.to_str().unwrap(), "--filter", "h_min_um"]).output().unwrap();
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("expected <column> <op> <value>"));
+}
