@@ -184,3 +184,24 @@ fn rank_orders_filters_and_reports_bad_requests() {
     let bad = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["rank", out.to_str().unwrap(), "--filter", "h_min_um"]).output().unwrap();
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("expected <column> <op> <value>"));
 }
+
+/// Python polars as a real outside client sees the same ranking as `results::rank`.
+/// `.ci/run` installs polars for python3; elsewhere the test needs `pip install polars`.
+#[test]
+fn python_polars_client_sees_the_same_ranking() {
+    let dir = std::env::temp_dir().join(format!("oilfilm-py-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let study = dir.join("hyb.toml");
+    std::fs::write(&study, HYBRID).unwrap();
+    let out = dir.join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/rank_client.py");
+    let py = Command::new("python3").args([script, out.join("summary.parquet").to_str().unwrap()]).output().expect("python3 on PATH");
+    assert!(py.status.success(), "python client failed (is polars installed? `python3 -m pip install polars`): {}", String::from_utf8_lossy(&py.stderr));
+    let py_ids: Vec<i64> = String::from_utf8_lossy(&py.stdout).lines().map(|l| l.trim().parse().unwrap()).collect();
+    let lf = oilfilm::results::scan_summaries(&[out]).unwrap();
+    let df = oilfilm::results::rank(lf, "power_saving_w", false, Some("status == ok"), None).unwrap();
+    let rust_ids: Vec<i64> = df.column("candidate_id").unwrap().i64().unwrap().into_no_null_iter().collect();
+    assert_eq!(py_ids, rust_ids);
+}
