@@ -274,7 +274,7 @@ fn run_study(a: RunArgs) -> Result<()> {
         }
     }
     let failed = outcomes.iter().filter(|o| o.result.is_err()).count();
-    eprintln!("wrote {}/summary.parquet and timeseries.parquet ({} ok, {} failed) in {:.1} s", out.display(), outcomes.len() - failed, failed, t0.elapsed().as_secs_f64());
+    eprintln!("wrote {}/summary.parquet, timeseries.parquet{} ({} ok, {} failed) in {:.1} s", out.display(), if study.output.pressure_fields_deg.is_empty() { "" } else { ", fields.parquet" }, outcomes.len() - failed, failed, t0.elapsed().as_secs_f64());
     Ok(())
 }
 

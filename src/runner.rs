@@ -34,6 +34,8 @@ pub struct CaseOutcome {
     pub case: Case,
     pub result: Result<CycleResult, String>,
     pub wall_s: f64,
+    /// Saved pressure fields: (θc deg, Θ nodes deg, z nodes mm, p MPa row-major k·Nθ + j).
+    pub fields: Vec<(f64, Vec<f64>, Vec<f64>, Vec<f64>)>,
 }
 
 pub fn cases(study: &Study) -> Vec<Case> {
@@ -62,6 +64,7 @@ pub fn cases(study: &Study) -> Vec<Case> {
 /// Runs one case to its periodic orbit.
 pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
     let t0 = Instant::now();
+    let mut fields: Vec<(f64, Vec<f64>, Vec<f64>, Vec<f64>)> = vec![];
     let result = (|| -> Result<CycleResult, String> {
         let mut mech = study.mechanism();
         // Prescribed speed unless the study asks the crank to follow its drive torque.
@@ -98,12 +101,34 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
             FilmModel::Finite => {
                 let grid = Grid::new(bearing, study.grid_spec().map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
                 let mut backend = make_backend(study.film.solver, study.film.solver_params).map_err(|e| e.to_string())?;
+                let dth = cycle_deg / study.integration.steps_per_cycle as f64;
+                let want = &study.output.pressure_fields_deg;
+                let theta_deg: Vec<f64> = grid.theta.iter().map(|t| t.to_degrees()).collect();
+                let z_mm: Vec<f64> = grid.z.iter().map(|z| z * 1e3).collect();
+                let fields = &mut fields;
                 let mut film = |deg: f64, s: &JournalState| -> Result<_, FilmError> {
                     let p = p_inj(deg, s);
-                    backend
+                    let r = backend
                         .solve_batch(&[FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: &p }])
                         .pop()
-                        .expect("one result per problem")
+                        .expect("one result per problem");
+                    // Keep the field of the step nearest each requested angle; the last
+                    // solve of a step is its accepted state, and the last cycle overwrites
+                    // earlier ones, so the final cycle's field remains.
+                    let tc = (deg + off).rem_euclid(cycle_deg);
+                    for &w in want {
+                        let d = (tc - w).rem_euclid(cycle_deg);
+                        if (d.min(cycle_deg - d)) <= 0.5 * dth && r.is_ok() {
+                            if let Some(f) = backend.pressure_field(0) {
+                                let pm: Vec<f64> = f.iter().map(|v| v * 1e-6).collect();
+                                match fields.iter_mut().find(|e| e.0 == w) {
+                                    Some(e) => e.3 = pm,
+                                    None => fields.push((w, theta_deg.clone(), z_mm.clone(), pm)),
+                                }
+                            }
+                        }
+                    }
+                    r
                 };
                 run_cycle(&mech, &pressure, case.speed_rpm, &mut film, &study.integration, bearing.clearance_m).map_err(|e| e.to_string())
             }
@@ -116,7 +141,10 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
             }
         }
     })();
-    CaseOutcome { case: case.clone(), result, wall_s: t0.elapsed().as_secs_f64() }
+    if result.is_err() {
+        fields.clear();
+    }
+    CaseOutcome { case: case.clone(), result, wall_s: t0.elapsed().as_secs_f64(), fields }
 }
 
 /// Runs all cases (in parallel on the CPU; one after the other when the film runs on the GPU).
@@ -239,6 +267,21 @@ pub fn write_results(study: &Study, outcomes: &[CaseOutcome], out: &Path) -> Res
     if study.output.timeseries {
         let ts: Vec<Row> = outcomes.iter().flat_map(|o| timeseries_rows(study, o)).collect();
         write_parquet(&out.join("timeseries.parquet"), &mut to_frame(&ts)?, &meta)?;
+    }
+    if !study.output.pressure_fields_deg.is_empty() {
+        let mut rows = vec![];
+        for o in outcomes {
+            for (w, th, z, p) in &o.fields {
+                for (k, zk) in z.iter().enumerate() {
+                    for (j, tj) in th.iter().enumerate() {
+                        let mut r = Row::new();
+                        r.set("candidate_id", o.case.candidate_id).set("crank_deg", *w).set("theta_deg", *tj).set("z_mm", *zk).set("p_mpa", p[k * th.len() + j]);
+                        rows.push(r);
+                    }
+                }
+            }
+        }
+        write_parquet(&out.join("fields.parquet"), &mut to_frame(&rows)?, &meta)?;
     }
     Ok(())
 }

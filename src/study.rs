@@ -285,6 +285,11 @@ pub struct OutputSection {
     /// Write timeseries.parquet (one row per step of the final cycle and case). Default true.
     #[serde(default = "yes")]
     pub timeseries: bool,
+    /// Crank angles θc (deg) at which each candidate's film pressure field of the final cycle
+    /// is saved to fields.parquet (for `oilfilm plot --kind pressure`). Default none: a
+    /// 90×21 field per angle and candidate is 1890 rows.
+    #[serde(default)]
+    pub pressure_fields_deg: Vec<f64>,
 }
 
 fn yes() -> bool {
@@ -293,7 +298,7 @@ fn yes() -> bool {
 
 impl Default for OutputSection {
     fn default() -> Self {
-        OutputSection { timeseries: true }
+        OutputSection { timeseries: true, pressure_fields_deg: vec![] }
     }
 }
 

@@ -205,3 +205,23 @@ fn python_polars_client_sees_the_same_ranking() {
     let rust_ids: Vec<i64> = df.column("candidate_id").unwrap().i64().unwrap().into_no_null_iter().collect();
     assert_eq!(py_ids, rust_ids);
 }
+
+#[test]
+fn pressure_fields_are_saved_at_requested_crank_angles_and_plotted() {
+    let dir = std::env::temp_dir().join(format!("oilfilm-fields-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let study = dir.join("f.toml");
+    std::fs::write(&study, HYBRID.replace("[integration]", "[output]\npressure_fields_deg = [180.0]\n[integration]")).unwrap();
+    let out = dir.join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let f = read(&out.join("fields.parquet"));
+    // 3 candidates × one angle × 60×13 nodes.
+    assert_eq!(f.height(), 3 * 60 * 13);
+    let p = f64_col(&f, "p_mpa");
+    assert!(p.iter().all(|v| v.is_finite() && *v >= 0.0) && p.iter().cloned().fold(0.0, f64::max) > 0.5);
+    let png = out.join("p.png");
+    let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["plot", out.to_str().unwrap(), "--kind", "pressure", "--candidate", "1", "-o", png.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(std::fs::metadata(&png).unwrap().len() > 1000);
+}
