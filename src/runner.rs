@@ -36,6 +36,9 @@ pub struct CaseOutcome {
     pub wall_s: f64,
     /// Saved pressure fields: (θc deg, Θ nodes deg, z nodes mm, p MPa row-major k·Nθ + j).
     pub fields: Vec<(f64, Vec<f64>, Vec<f64>, Vec<f64>)>,
+    /// Injector signals per step of the final cycle (mechanism deg → per row: needle lift m,
+    /// piezo displacement m), when an injector model runs.
+    pub injector_trace: std::collections::HashMap<u64, Vec<(f64, f64)>>,
 }
 
 pub fn cases(study: &Study) -> Vec<Case> {
@@ -51,7 +54,8 @@ pub fn cases(study: &Study) -> Vec<Case> {
                 } else {
                     format!(" {} MPa", d.p_high_mpa)
                 };
-                format!("{} {}{p} {} rpm", d.layout, d.rule, speed_rpm)
+                let inj = if d.injection == "prescribed" || d.injection == "none" { String::new() } else { format!(" {}", d.injection) };
+                format!("{} {}{p}{inj} {} rpm", d.layout, d.rule, speed_rpm)
             } else {
                 format!("{} {} rpm", study.study.name, speed_rpm)
             };
@@ -65,6 +69,7 @@ pub fn cases(study: &Study) -> Vec<Case> {
 pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
     let t0 = Instant::now();
     let mut fields: Vec<(f64, Vec<f64>, Vec<f64>, Vec<f64>)> = vec![];
+    let mut injector_trace: std::collections::HashMap<u64, Vec<(f64, f64)>> = Default::default();
     let result = (|| -> Result<CycleResult, String> {
         let mut mech = study.mechanism();
         // Prescribed speed unless the study asks the crank to follow its drive torque.
@@ -97,6 +102,63 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
             let input = RuleInput { crank_deg: (deg + off).rem_euclid(cycle_deg), cycle_deg, attitude_deg: attitude, time_s: deg.to_radians() / omega };
             rows.iter().map(|(_, r)| r.pressure_pa(&input)).collect()
         };
+        // Injector dynamics (thesis §5.1.5): one injector per row, advanced once per time step
+        // (at the step's first film call) from the previous step's accepted film — its
+        // orifice conductance G and film pressure P_jb (Eq. 4.16–4.19) — with the drive
+        // sampled at the step midpoint; its P_inj then feeds every film solve of the step.
+        // A staggered coupling: the stiff injector ODE is integrated implicitly inside.
+        let spec = study.hybrid.as_ref().and_then(|h| h.injector.clone()).filter(|_| case.design.injection != "prescribed" && !rows.is_empty());
+        let mut injectors: Vec<Box<dyn crate::injector::Injector + Send>> = match &spec {
+            Some(sp) => rows.iter().map(|(_, r)| sp.build(r.max_pressure_pa())).collect::<Result<_, _>>().map_err(|e| format!("injector: {e}"))?,
+            None => vec![],
+        };
+        let mut inj_step: Option<f64> = None;
+        let mut inj_p: Vec<f64> = vec![0.0; rows.len()];
+        let inj_gp: std::cell::RefCell<Vec<(f64, f64)>> = std::cell::RefCell::new(rows
+            .iter()
+            .map(|_| {
+                let h = study.hybrid.as_ref().expect("rows imply [hybrid]");
+                (2.0 * crate::injector::poiseuille_conductance_m3_s_pa(h.orifice_diameter_m, h.orifice_length_m, bearing.viscosity_pa_s), 0.0)
+            })
+            .collect());
+        let trace = &mut injector_trace;
+        let mut pressures = |deg: f64, s: &JournalState, p_rule: &mut dyn FnMut(f64, &JournalState) -> Vec<f64>| -> Result<Vec<f64>, FilmError> {
+            if injectors.is_empty() {
+                return Ok(p_rule(deg, s));
+            }
+            if inj_step != Some(deg) {
+                let dth = cycle_deg / study.integration.steps_per_cycle as f64;
+                // Step length in crank angle; the angle restarts each cycle.
+                let dd = inj_step.map(|p| (deg - p).rem_euclid(cycle_deg)).filter(|d| *d > 0.0).unwrap_or(dth);
+                let prev = deg - dd;
+                let dt = dd.to_radians() / omega;
+                let mid = deg - 0.5 * dd;
+                let input_rule = RuleInput { crank_deg: (mid + off).rem_euclid(cycle_deg), cycle_deg, attitude_deg: s.y_m.atan2(s.x_m).to_degrees().rem_euclid(360.0), time_s: mid.to_radians() / omega };
+                let mut sig = vec![];
+                let gp = inj_gp.borrow();
+                for (i, inj) in injectors.iter_mut().enumerate() {
+                    let drive = rows[i].1.injector_drive(&input_rule);
+                    let input = crate::injector::InjectorInput::from_drive(prev.to_radians() / omega, drive, (mid + off).rem_euclid(cycle_deg), omega);
+                    let out = inj.step_linear(dt, &input, gp[i].0, gp[i].1).map_err(|e| FilmError::Backend(format!("injector row {i}: {e}")))?;
+                    inj_p[i] = out.p_inj_pa;
+                    sig.push((out.needle_lift_m, out.piezo_disp_m));
+                }
+                trace.insert(deg.to_bits(), sig);
+                inj_step = Some(deg);
+            }
+            Ok(inj_p.clone())
+        };
+        let record = |r: &Result<crate::film::FilmResult, FilmError>| {
+            if let Ok(f) = r {
+                for (i, gp) in inj_gp.borrow_mut().iter_mut().enumerate() {
+                    let g: f64 = f.orifice_conductance_m3_s_pa.iter().skip(2 * i).take(2).sum();
+                    let pj: f64 = f.orifice_conductance_m3_s_pa.iter().zip(&f.p_jb_pa).skip(2 * i).take(2).map(|(g, p)| g * p).sum();
+                    if g > 0.0 {
+                        *gp = (g, pj / g);
+                    }
+                }
+            }
+        };
         match study.film.model {
             FilmModel::Finite => {
                 let grid = Grid::new(bearing, study.grid_spec().map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
@@ -107,7 +169,7 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
                 let z_mm: Vec<f64> = grid.z.iter().map(|z| z * 1e3).collect();
                 let fields = &mut fields;
                 let mut film = |deg: f64, s: &JournalState| -> Result<_, FilmError> {
-                    let p = p_inj(deg, s);
+                    let p = pressures(deg, s, &mut p_inj)?;
                     let r = backend
                         .solve_batch(&[FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: &p }])
                         .pop()
@@ -128,6 +190,7 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
                             }
                         }
                     }
+                    record(&r);
                     r
                 };
                 run_cycle(&mech, &pressure, case.speed_rpm, &mut film, &study.integration, bearing.clearance_m).map_err(|e| e.to_string())
@@ -144,7 +207,7 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
     if result.is_err() {
         fields.clear();
     }
-    CaseOutcome { case: case.clone(), result, wall_s: t0.elapsed().as_secs_f64(), fields }
+    CaseOutcome { case: case.clone(), result, wall_s: t0.elapsed().as_secs_f64(), fields, injector_trace }
 }
 
 /// Runs all cases (in parallel on the CPU; one after the other when the film runs on the GPU).
@@ -181,7 +244,7 @@ pub fn summary_row(study: &Study, o: &CaseOutcome) -> Row {
     let mut r = Row::new();
     r.set("candidate_id", o.case.candidate_id).set("label", o.case.label.as_str()).set("speed_rpm", o.case.speed_rpm);
     let d = &o.case.design;
-    r.set("layout", d.layout.as_str()).set("rule", d.rule.as_str());
+    r.set("layout", d.layout.as_str()).set("rule", d.rule.as_str()).set("injection", d.injection.as_str());
     r.set("orifice_angles_deg", d.rows.iter().map(|(a, _)| format!("{a}")).collect::<Vec<_>>().join(";"));
     if let Some(h) = &study.hybrid {
         r.set("land_ratio", h.land_ratio).set("orifice_diameter_mm", h.orifice_diameter_m * 1e3);
@@ -238,6 +301,14 @@ pub fn timeseries_rows(study: &Study, o: &CaseOutcome) -> Vec<Row> {
                 .set("friction_power_w", s.film.friction_power_w)
                 .set("cylinder_pressure_mpa", s.cylinder_pressure_pa * 1e-6)
                 .set("injection_power_w", s.film.injection_power_w());
+            if let Some(sig) = o.injector_trace.get(&s.crank_deg.to_bits()) {
+                for (row, (lift, pz)) in sig.iter().enumerate() {
+                    r.set(&format!("needle_lift_um_{row}"), lift * 1e6).set(&format!("piezo_disp_um_{row}"), pz * 1e6);
+                }
+                if let Some((lift, pz)) = sig.first() {
+                    r.set("needle_lift_um", lift * 1e6).set("piezo_disp_um", pz * 1e6);
+                }
+            }
             // Orifices 2r and 2r+1 form row r (one pair across the width).
             for row in 0..o.case.design.rows.len() {
                 let p = s.film.p_inj_pa.get(2 * row).copied().unwrap_or(f64::NAN);

@@ -209,6 +209,14 @@ pub struct HybridSection {
     /// Designs with per-row rules.
     #[serde(default)]
     pub cases: Vec<CaseSpec>,
+    /// Injector dynamics feeding every row (thesis §4.2, §6.2.3); absent: the rule's
+    /// pressure is applied directly. `{ model = "piezo" }`, `"piezo_simple"`, `"mechanical"`…
+    #[serde(default)]
+    pub injector: Option<crate::injector::InjectorSpec>,
+    /// Run each design both with prescribed pressures and with the injector (the
+    /// thesis's Fig. 6.34–6.35 comparison). Default false: injector only.
+    #[serde(default)]
+    pub compare_prescribed: bool,
 }
 
 /// One resolved design: rows (angle, rule), with labels for the tables.
@@ -216,6 +224,8 @@ pub struct HybridSection {
 pub struct Design {
     pub layout: String,
     pub rule: String,
+    /// Injector model label, or "prescribed".
+    pub injection: String,
     pub rows: Vec<(f64, InjectionRule)>,
     pub p_high_mpa: f64,
     pub p_low_mpa: f64,
@@ -223,7 +233,7 @@ pub struct Design {
 
 impl Design {
     pub fn conventional() -> Design {
-        Design { layout: "conventional".into(), rule: "none".into(), rows: vec![], p_high_mpa: 0.0, p_low_mpa: 0.0 }
+        Design { layout: "conventional".into(), rule: "none".into(), injection: "none".into(), rows: vec![], p_high_mpa: 0.0, p_low_mpa: 0.0 }
     }
 }
 
@@ -257,7 +267,7 @@ impl HybridSection {
         for l in &self.layouts {
             for r in &rules {
                 let (hi, lo) = rule_levels(r);
-                out.push(Design { layout: l.name.clone(), rule: r.label().to_string(), rows: l.angles_deg.iter().map(|&a| (a, r.clone())).collect(), p_high_mpa: hi, p_low_mpa: lo });
+                out.push(Design { layout: l.name.clone(), rule: r.label().to_string(), injection: "prescribed".into(), rows: l.angles_deg.iter().map(|&a| (a, r.clone())).collect(), p_high_mpa: hi, p_low_mpa: lo });
             }
         }
         for c in &self.cases {
@@ -273,7 +283,27 @@ impl HybridSection {
             let hi = levels.iter().map(|l| l.0).fold(0.0, f64::max);
             let lo = levels.iter().map(|l| l.1).fold(f64::INFINITY, f64::min);
             let label = rows.first().map(|(_, r)| r.label().to_string()).unwrap_or_else(|| "none".into());
-            out.push(Design { layout: c.name.clone(), rule: label, rows, p_high_mpa: hi, p_low_mpa: if lo.is_finite() { lo } else { 0.0 } });
+            out.push(Design { layout: c.name.clone(), rule: label, injection: "prescribed".into(), rows, p_high_mpa: hi, p_low_mpa: if lo.is_finite() { lo } else { 0.0 } });
+        }
+        if let Some(spec) = &self.injector {
+            let name = match spec {
+                crate::injector::InjectorSpec::Piezo { .. } => "piezo",
+                crate::injector::InjectorSpec::PiezoSimple { .. } => "piezo_simple",
+                crate::injector::InjectorSpec::Mechanical { .. } => "mechanical",
+                crate::injector::InjectorSpec::MechanicalSimple { .. } => "mechanical_simple",
+            };
+            let mut with = vec![];
+            for d in out.into_iter() {
+                if d.rows.is_empty() {
+                    with.push(d);
+                    continue;
+                }
+                if self.compare_prescribed {
+                    with.push(d.clone());
+                }
+                with.push(Design { injection: name.into(), ..d });
+            }
+            out = with;
         }
         Ok(out)
     }

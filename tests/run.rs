@@ -225,3 +225,55 @@ fn pressure_fields_are_saved_at_requested_crank_angles_and_plotted() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(std::fs::metadata(&png).unwrap().len() > 1000);
 }
+
+/// Layout a with R1 and the coupled piezo injector (thesis §6.2.3) runs beside the prescribed
+/// pressures: injector signals are written, the injection pressure stays within the rail,
+/// and h_min differs little from the prescribed case (thesis Fig. 6.35).
+#[test]
+fn coupled_piezo_injector_runs_beside_prescribed_pressures() {
+    let text = r#"
+[study]
+name = "inj"
+[machine]
+preset = "engine"
+speed_rpm = 3000
+[bearing]
+radius_m = 0.030
+width_m = 0.045
+clearance_m = 30e-6
+viscosity_pa_s = 0.005
+[film]
+grid = "40x9"
+[integration]
+steps_per_cycle = 360
+# The injector's rail settles over several cycles; judge periodicity at 1 % of c here.
+periodic_tol = 0.01
+[hybrid]
+land_ratio = 0.2
+orifice_diameter_m = 3e-3
+orifice_length_m = 25e-3
+include_conventional = false
+layouts = [ { name = "a", angles_deg = [180] } ]
+rules = [ { kind = "preset", name = "R1", p_high_mpa = 10, p_low_mpa = 5 } ]
+injector = { model = "piezo" }
+compare_prescribed = true
+"#;
+    let dir = std::env::temp_dir().join(format!("oilfilm-inj-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let study = dir.join("inj.toml");
+    std::fs::write(&study, text).unwrap();
+    let out = dir.join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = read(&out.join("summary.parquet"));
+    let inj = s.column("injection").unwrap().str().unwrap().clone();
+    assert_eq!((inj.get(0), inj.get(1)), (Some("prescribed"), Some("piezo")));
+    let h = f64_col(&s, "h_min_um");
+    assert!((h[1] / h[0] - 1.0).abs() < 0.15, "h_min prescribed {} vs piezo {}", h[0], h[1]);
+    let t = read(&out.join("timeseries.parquet")).filter(&read(&out.join("timeseries.parquet")).column("candidate_id").unwrap().i64().unwrap().equal(1)).unwrap();
+    for c in ["needle_lift_um", "piezo_disp_um", "p_inj_mpa_0"] {
+        assert!(t.column(c).is_ok(), "timeseries lacks {c}");
+    }
+    let p = f64_col(&t, "p_inj_mpa_0");
+    assert!(p.iter().all(|v| v.is_finite() && *v > 0.0 && *v <= 10.0 * 1.05), "P_inj outside the rail: {:?}", &p[..5]);
+}
