@@ -20,19 +20,26 @@ grid = "40x9"
 steps_per_cycle = 360
 "#;
 
+/// Writes `text` as a study into a fresh temp directory, runs `oilfilm run` on it and
+/// returns the output directory (panics with stderr if the run fails).
+fn run_study(text: &str, tag: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("oilfilm-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let study = dir.join(format!("{tag}.toml"));
+    std::fs::write(&study, text).unwrap();
+    let out = dir.join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out
+}
+
 fn read(path: &std::path::Path) -> DataFrame {
     ParquetReader::new(std::fs::File::open(path).unwrap()).finish().unwrap()
 }
 
 #[test]
 fn run_writes_summary_and_timeseries_parquet() {
-    let dir = std::env::temp_dir().join(format!("oilfilm-run-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let study = dir.join("mini.toml");
-    std::fs::write(&study, STUDY).unwrap();
-    let out = dir.join("out");
-    let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = run_study(STUDY, "run");
     let s = read(&out.join("summary.parquet"));
     assert_eq!(s.height(), 2);
     for c in ["candidate_id", "label", "speed_rpm", "status", "error", "h_min_um", "h_min_crank_deg", "p_max_mpa", "p_max_crank_deg",
@@ -102,13 +109,7 @@ fn f64_col(df: &DataFrame, c: &str) -> Vec<f64> {
 /// injection pressure (3.0 and 2.8 MPa).
 #[test]
 fn compressor_hybrid_cases_beat_conventional_and_pmax_is_the_injection_pressure() {
-    let dir = std::env::temp_dir().join(format!("oilfilm-hyb-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let study = dir.join("hyb.toml");
-    std::fs::write(&study, HYBRID).unwrap();
-    let out = dir.join("out");
-    let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = run_study(HYBRID, "hyb");
     let s = read(&out.join("summary.parquet"));
     let lc = s.column("layout").unwrap().str().unwrap().clone();
     let layout: Vec<String> = (0..lc.len()).map(|i| lc.get(i).unwrap_or_default().to_string()).collect();
@@ -158,13 +159,7 @@ fn compressor_on_its_motor_curve_settles_near_the_operating_speed() {
 
 #[test]
 fn rank_orders_filters_and_reports_bad_requests() {
-    let dir = std::env::temp_dir().join(format!("oilfilm-rank-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let study = dir.join("hyb.toml");
-    std::fs::write(&study, HYBRID).unwrap();
-    let out = dir.join("out");
-    let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = run_study(HYBRID, "rank");
     // Library API: the ranking is by power saving, best first, with a rank column.
     let lf = oilfilm::results::scan_summaries(&[out.clone()]).unwrap();
     let df = oilfilm::results::rank(lf, "power_saving_w", false, Some("status == ok"), None).unwrap();
@@ -189,13 +184,7 @@ fn rank_orders_filters_and_reports_bad_requests() {
 /// `.ci/run` installs polars for python3; elsewhere the test needs `pip install polars`.
 #[test]
 fn python_polars_client_sees_the_same_ranking() {
-    let dir = std::env::temp_dir().join(format!("oilfilm-py-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let study = dir.join("hyb.toml");
-    std::fs::write(&study, HYBRID).unwrap();
-    let out = dir.join("out");
-    let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = run_study(HYBRID, "py");
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/rank_client.py");
     let py = Command::new("python3").args([script, out.join("summary.parquet").to_str().unwrap()]).output().expect("python3 on PATH");
     assert!(py.status.success(), "python client failed (is polars installed? `python3 -m pip install polars`): {}", String::from_utf8_lossy(&py.stderr));
@@ -208,13 +197,7 @@ fn python_polars_client_sees_the_same_ranking() {
 
 #[test]
 fn pressure_fields_are_saved_at_requested_crank_angles_and_plotted() {
-    let dir = std::env::temp_dir().join(format!("oilfilm-fields-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let study = dir.join("f.toml");
-    std::fs::write(&study, HYBRID.replace("[integration]", "[output]\npressure_fields_deg = [180.0]\n[integration]")).unwrap();
-    let out = dir.join("out");
-    let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = run_study(&HYBRID.replace("[integration]", "[output]\npressure_fields_deg = [180.0]\n[integration]"), "fields");
     let f = read(&out.join("fields.parquet"));
     // 3 candidates × one angle × 60×13 nodes.
     assert_eq!(f.height(), 3 * 60 * 13);
@@ -258,13 +241,7 @@ rules = [ { kind = "preset", name = "R1", p_high_mpa = 10, p_low_mpa = 5 } ]
 injector = { model = "piezo" }
 compare_prescribed = true
 "#;
-    let dir = std::env::temp_dir().join(format!("oilfilm-inj-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let study = dir.join("inj.toml");
-    std::fs::write(&study, text).unwrap();
-    let out = dir.join("out");
-    let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = run_study(text, "inj");
     let s = read(&out.join("summary.parquet"));
     let inj = s.column("injection").unwrap().str().unwrap().clone();
     assert_eq!((inj.get(0), inj.get(1)), (Some("prescribed"), Some("piezo")));
