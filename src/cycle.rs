@@ -229,8 +229,6 @@ pub fn run_cycle(
             let dt = dth_rad / w_n;
             // Speed at the step's end, predicted explicitly; corrected after the step.
             speed.set(w_n + dt * thdd);
-            let mut qk_out = q;
-            let mut vk_out = v;
             let mut qk = q;
             let mut vk = v;
             let done = match settings.scheme {
@@ -260,12 +258,8 @@ pub fn run_cycle(
 
                     done
                 }
-                Scheme::Newton => Some(newton_step(&mut accel, deg, dt, &q, &v, &a, settings, clearance_m, &mut solves, &mut qk_out, &mut vk_out)?),
+                Scheme::Newton => Some(newton_step(&mut accel, deg, dt, &q, &v, &a, settings, clearance_m, &mut solves, &mut qk, &mut vk)?),
             };
-            if settings.scheme == Scheme::Newton {
-                qk = qk_out;
-                vk = vk_out;
-            }
             let (ak, fk, pc) = done.expect("corrector loop returns or converges");
             q = qk;
             v = vk;
