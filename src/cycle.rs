@@ -14,9 +14,10 @@
 //! either prescribed (the mechanism's `Drive::ConstantSpeed`: θ̇ = Ω) or follows the drive
 //! torque (`Drive::MotorCurve` — the compressor's motor, thesis Fig. 6.3 — or a constant
 //! torque): then θ̈ comes from the multibody solution and θ̇ is advanced by the trapezoidal
-//! rule after each step. Cycles are repeated until the orbit (and speed) of one cycle differs
-//! from the previous one by less than `periodic_tol` (× clearance, resp. relative) at every
-//! step; the last cycle is reported.
+//! rule after each step. Cycles are repeated until the orbit (and speed, and — when an
+//! injector model runs — the injection pressures) of one cycle differs from the previous
+//! one by less than `periodic_tol` (× clearance; relative for the speed; × the cycle's
+//! highest injection pressure) at every step; the last cycle is reported.
 
 use crate::bearing::JournalState;
 use crate::film::FilmResult;
@@ -54,6 +55,13 @@ pub struct CycleSettings {
     /// Corrector iterations per step before the step fails. 50.
     #[serde(default = "d_corr_max")]
     pub max_correctors: usize,
+    /// Also require the injection pressures to repeat between cycles. Not a study setting:
+    /// the runner sets it when an injector model (a state of its own, which can drift over
+    /// cycles while the orbit already repeats) feeds the film. Off for prescribed rules,
+    /// whose pressures follow the orbit — an attitude window switching one step earlier
+    /// would otherwise count as a 100 % change.
+    #[serde(skip)]
+    pub periodic_injection: bool,
 }
 
 fn d_steps() -> usize {
@@ -81,6 +89,7 @@ impl Default for CycleSettings {
             periodic_tol: d_periodic(),
             corrector_tol: d_corr_tol(),
             max_correctors: d_corr_max(),
+            periodic_injection: false,
         }
     }
 }
@@ -108,7 +117,7 @@ pub enum CycleError {
     Mechanism { crank_deg: f64, source: MechError },
     #[error("corrector did not converge at crank angle {crank_deg:.2}° after {iterations} iterations (change {change_m:.3e} m); use more steps per cycle")]
     Corrector { crank_deg: f64, iterations: usize, change_m: f64 },
-    #[error("orbit not periodic after {cycles} cycles (last change {change:.3e} of the clearance)")]
+    #[error("orbit not periodic after {cycles} cycles (last change {change:.3e} of the clearance, or relative for speed and injection pressure)")]
     NotPeriodic { cycles: usize, change: f64 },
     #[error("settings: {0}")]
     Settings(String),
@@ -215,11 +224,13 @@ pub fn run_cycle(
     let mut thdd = theta_dd.get();
     let mut prev: Vec<[f64; 2]> = vec![];
     let mut prev_speed: Vec<f64> = vec![];
+    let mut prev_inj: Vec<Vec<f64>> = vec![];
     let mut change = f64::INFINITY;
     for cycle in 1..=settings.max_cycles {
         let mut samples = Vec::with_capacity(n);
         let mut orbit = Vec::with_capacity(n);
         let mut speeds = Vec::with_capacity(n);
+        let mut inj: Vec<Vec<f64>> = Vec::with_capacity(n);
         for step in 0..n {
             let deg = (step + 1) as f64 * dth;
             let w_n = speed.get();
@@ -269,18 +280,27 @@ pub fn run_cycle(
             thdd = thdd_new;
             orbit.push(q);
             speeds.push(speed.get());
+            inj.push(fk.p_inj_pa.clone());
             samples.push(CycleSample { crank_deg: deg, x_m: q[0], y_m: q[1], vx_m_s: v[0], vy_m_s: v[1], speed_rad_s: speed.get(), film: fk, cylinder_pressure_pa: pc });
         }
         if prev.len() == n {
             change = orbit.iter().zip(&prev).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f64::max) / clearance_m;
             let dspeed = speeds.iter().zip(&prev_speed).map(|(a, b)| ((a - b) / b).abs()).fold(0.0, f64::max);
             change = change.max(dspeed);
+            // Injection pressures too: an injector's rail can drift over many cycles while
+            // the orbit already repeats (relative to the cycle's highest injection pressure).
+            let p_scale = inj.iter().flatten().fold(0.0f64, |m, p| m.max(p.abs()));
+            if settings.periodic_injection && p_scale > 0.0 {
+                let dinj = inj.iter().zip(&prev_inj).flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y).abs())).fold(0.0, f64::max) / p_scale;
+                change = change.max(dinj);
+            }
             if change < settings.periodic_tol {
                 return Ok(CycleResult { samples, cycles: cycle, film_solves: solves, clearance_m });
             }
         }
         prev = orbit;
         prev_speed = speeds;
+        prev_inj = inj;
     }
     Err(CycleError::NotPeriodic { cycles: settings.max_cycles, change })
 }

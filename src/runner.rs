@@ -103,26 +103,32 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
             rows.iter().map(|(_, r)| r.pressure_pa(&input)).collect()
         };
         // Injector dynamics (thesis §5.1.5): one injector per row, advanced once per time step
-        // (at the step's first film call) from the previous step's accepted film — its
-        // orifice conductance G and film pressure P_jb (Eq. 4.16–4.19) — with the drive
-        // sampled at the step midpoint; its P_inj then feeds every film solve of the step.
-        // A staggered coupling: the stiff injector ODE is integrated implicitly inside.
+        // (at the step's first film call, the predictor) with the drive sampled at the step
+        // midpoint; its P_inj then feeds every film solve of the step. The injector sees the
+        // row's outflow as the affine law Q = b·(P_inj − P_eff) linearised at the predictor
+        // state: two film solves (P_inj and P_inj + δ) give the slope b = ∂Q/∂P_inj of the
+        // orifice *and* film in series, and P_eff = P_inj − Q/b. Handing the injector the bare
+        // orifice conductance G with the last film's P_jb instead (Eq. 4.18 as written) makes
+        // the staggered coupling add a spurious capacity G·Δt — 10⁴× the injector's own V/β at
+        // 1° steps — so results drifted with the step; with b (film-limited, ~10³× smaller
+        // than G) the coupling is consistent and converges (tests/hybrid_findings.rs).
         let spec = study.hybrid.as_ref().and_then(|h| h.injector.clone()).filter(|_| case.design.injection != "prescribed" && !rows.is_empty());
         let mut injectors: Vec<Box<dyn crate::injector::Injector + Send>> = match &spec {
             Some(sp) => rows.iter().map(|(_, r)| sp.build(r.max_pressure_pa())).collect::<Result<_, _>>().map_err(|e| format!("injector: {e}"))?,
             None => vec![],
         };
+        let mut settings = study.integration;
+        settings.periodic_injection = !injectors.is_empty();
         let mut inj_step: Option<f64> = None;
         let mut inj_p: Vec<f64> = vec![0.0; rows.len()];
-        let inj_gp: std::cell::RefCell<Vec<(f64, f64)>> = std::cell::RefCell::new(rows
-            .iter()
-            .map(|_| {
-                let h = study.hybrid.as_ref().expect("rows imply [hybrid]");
-                (2.0 * crate::injector::poiseuille_conductance_m3_s_pa(h.orifice_diameter_m, h.orifice_length_m, bearing.viscosity_pa_s), 0.0)
-            })
-            .collect());
+        let mut probes = 0usize;
         let trace = &mut injector_trace;
-        let mut pressures = |deg: f64, s: &JournalState, p_rule: &mut dyn FnMut(f64, &JournalState) -> Vec<f64>| -> Result<Vec<f64>, FilmError> {
+        let row_flow = |f: &crate::film::FilmResult, i: usize| -> f64 { f.q_inj_m3_s.iter().skip(2 * i).take(2).sum() };
+        let mut pressures = |deg: f64,
+                             s: &JournalState,
+                             p_rule: &mut dyn FnMut(f64, &JournalState) -> Vec<f64>,
+                             probe: &mut dyn FnMut(&[f64]) -> Result<crate::film::FilmResult, FilmError>|
+         -> Result<Vec<f64>, FilmError> {
             if injectors.is_empty() {
                 return Ok(p_rule(deg, s));
             }
@@ -134,12 +140,26 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
                 let dt = dd.to_radians() / omega;
                 let mid = deg - 0.5 * dd;
                 let input_rule = RuleInput { crank_deg: (mid + off).rem_euclid(cycle_deg), cycle_deg, attitude_deg: s.y_m.atan2(s.x_m).to_degrees().rem_euclid(360.0), time_s: mid.to_radians() / omega };
+                let base = probe(&inj_p)?;
                 let mut sig = vec![];
-                let gp = inj_gp.borrow();
                 for (i, inj) in injectors.iter_mut().enumerate() {
+                    // δ: 0.1 % of the pressure (≥ 10 kPa) — well inside the film's linear range.
+                    let d = (1e-3 * inj_p[i].abs()).max(1e4);
+                    let mut pp = inj_p.clone();
+                    pp[i] += d;
+                    let q0 = row_flow(&base, i);
+                    let b = (row_flow(&probe(&pp)?, i) - q0) / d;
+                    probes += 2;
+                    let (g, p_eff) = if b.is_finite() && b > 0.0 {
+                        (b, inj_p[i] - q0 / b)
+                    } else {
+                        // No film response (orifice fully cavitated): the bare orifice law.
+                        let g: f64 = base.orifice_conductance_m3_s_pa.iter().skip(2 * i).take(2).sum();
+                        (g, if g > 0.0 { inj_p[i] - q0 / g } else { 0.0 })
+                    };
                     let drive = rows[i].1.injector_drive(&input_rule);
                     let input = crate::injector::InjectorInput::from_drive(prev.to_radians() / omega, drive, (mid + off).rem_euclid(cycle_deg), omega);
-                    let out = inj.step_linear(dt, &input, gp[i].0, gp[i].1).map_err(|e| FilmError::Backend(format!("injector row {i}: {e}")))?;
+                    let out = inj.step_linear(dt, &input, g, p_eff).map_err(|e| FilmError::Backend(format!("injector row {i}: {e}")))?;
                     inj_p[i] = out.p_inj_pa;
                     sig.push((out.needle_lift_m, out.piezo_disp_m));
                 }
@@ -147,17 +167,6 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
                 inj_step = Some(deg);
             }
             Ok(inj_p.clone())
-        };
-        let record = |r: &Result<crate::film::FilmResult, FilmError>| {
-            if let Ok(f) = r {
-                for (i, gp) in inj_gp.borrow_mut().iter_mut().enumerate() {
-                    let g: f64 = f.orifice_conductance_m3_s_pa.iter().skip(2 * i).take(2).sum();
-                    let pj: f64 = f.orifice_conductance_m3_s_pa.iter().zip(&f.p_jb_pa).skip(2 * i).take(2).map(|(g, p)| g * p).sum();
-                    if g > 0.0 {
-                        *gp = (g, pj / g);
-                    }
-                }
-            }
         };
         match study.film.model {
             FilmModel::Finite => {
@@ -169,7 +178,12 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
                 let z_mm: Vec<f64> = grid.z.iter().map(|z| z * 1e3).collect();
                 let fields = &mut fields;
                 let mut film = |deg: f64, s: &JournalState| -> Result<_, FilmError> {
-                    let p = pressures(deg, s, &mut p_inj)?;
+                    let p = pressures(deg, s, &mut p_inj, &mut |pv: &[f64]| {
+                        backend
+                            .solve_batch(&[FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: pv }])
+                            .pop()
+                            .expect("one result per problem")
+                    })?;
                     let r = backend
                         .solve_batch(&[FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: &p }])
                         .pop()
@@ -190,10 +204,12 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
                             }
                         }
                     }
-                    record(&r);
                     r
                 };
-                run_cycle(&mech, &pressure, case.speed_rpm, &mut film, &study.integration, bearing.clearance_m).map_err(|e| e.to_string())
+                let mut c = run_cycle(&mech, &pressure, case.speed_rpm, &mut film, &settings, bearing.clearance_m).map_err(|e| e.to_string())?;
+                // The injector's linearisation solves are film solves too.
+                c.film_solves += probes;
+                Ok(c)
             }
             m => {
                 if !rows.is_empty() {

@@ -1,0 +1,146 @@
+//! The thesis's engine findings on controllable lubrication that oilfilm reproduces
+//! (§6.2.2, Fig. 6.21–6.23), asserted on a subset of `studies/ice_hybrid_rules.toml` with
+//! its own machine, bearing, grid and scheme; and the coupled injector's step-size
+//! independence inside the cycle (§6.2.3). The findings we do *not* reproduce are listed
+//! with both numbers in the README ("Controllable lubrication").
+use polars::prelude::*;
+use std::process::Command;
+
+/// Runs `oilfilm run` on `text`; returns (summary, timeseries).
+fn run(text: &str, tag: &str) -> (DataFrame, DataFrame) {
+    let dir = std::env::temp_dir().join(format!("oilfilm-findings-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let study = dir.join(format!("{tag}.toml"));
+    std::fs::write(&study, text).unwrap();
+    let out = dir.join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = ParquetReader::new(std::fs::File::open(out.join("summary.parquet")).unwrap()).finish().unwrap();
+    let t = ParquetReader::new(std::fs::File::open(out.join("timeseries.parquet")).unwrap()).finish().unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    (s, t)
+}
+
+fn col(df: &DataFrame, c: &str) -> Vec<f64> {
+    df.column(c).unwrap().f64().unwrap().into_no_null_iter().collect()
+}
+
+fn labels(df: &DataFrame) -> Vec<String> {
+    let l = df.column("label").unwrap().str().unwrap().clone();
+    (0..l.len()).map(|i| l.get(i).unwrap_or_default().to_string()).collect()
+}
+
+/// Machine, bearing, film and integration exactly as the bundled engine study.
+fn engine_study() -> String {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/studies/ice_hybrid_rules.toml")).unwrap();
+    let head = text.split("[hybrid]").next().unwrap().to_string();
+    assert!(head.contains("grid = \"90x21\"") && head.contains("steps_per_cycle = 720"), "bundled study changed: update this test");
+    head
+}
+
+fn row(layout: &str, angle_deg: f64, rule: &str) -> String {
+    format!("  {{ name = \"{layout}\", rows = [ {{ angle_deg = {angle_deg}, rule = {rule} }} ] }},\n")
+}
+
+/// Fig. 6.21–6.23: R3 raises p_max above the conventional bearing; layout e with R1 and R2
+/// lowers the lowest film thickness below conventional; a higher P_high gives lower
+/// friction; injection lowers friction below the conventional bearing.
+#[test]
+fn engine_r3_raises_pmax_e_lowers_hmin_and_higher_p_high_lowers_friction() {
+    let mut text = engine_study();
+    text.push_str("[hybrid]\nland_ratio = 0.2\norifice_diameter_m = 3e-3\norifice_length_m = 25e-3\ninclude_conventional = true\ncases = [\n");
+    text += &row("a", 180.0, r#"{ kind = "preset", name = "R3", p_high_mpa = 10 }"#);
+    text += &row("e", 270.0, r#"{ kind = "preset", name = "R1", p_high_mpa = 10, p_low_mpa = 5 }"#);
+    text += &row("e", 270.0, r#"{ kind = "preset", name = "R2", p_high_mpa = 10 }"#);
+    text += &row("a", 180.0, r#"{ kind = "preset", name = "R1", p_high_mpa = 6, p_low_mpa = 5 }"#);
+    text += &row("a", 180.0, r#"{ kind = "preset", name = "R1", p_high_mpa = 12, p_low_mpa = 5 }"#);
+    text.push_str("]\n[output]\ntimeseries = true\n");
+    let (s, _) = run(&text, "engine");
+    let l = labels(&s);
+    assert_eq!(l.len(), 6, "{l:?}");
+    assert!(l[0].starts_with("conventional") && l[1].starts_with("a R3") && l[2].starts_with("e R1") && l[3].starts_with("e R2"), "{l:?}");
+    let status = s.column("status").unwrap().str().unwrap().clone();
+    assert!((0..6).all(|i| status.get(i) == Some("ok")), "{s}");
+    let (h, p, w) = (col(&s, "h_min_um"), col(&s, "p_max_mpa"), col(&s, "friction_power_w"));
+    println!("{l:?}\nh_min {h:?}\np_max {p:?}\nfriction {w:?}");
+    // Margins: the full study gives p_max 18.7 vs 15.4 MPa, h_min 5.84 and 5.30 vs 6.64 µm,
+    // friction 152.9 vs 161.4 vs 171.7 W; each assertion keeps a margin of several percent.
+    assert!(p[1] > 1.05 * p[0], "a-R3 p_max {} not above conventional {}", p[1], p[0]);
+    assert!(h[2] < 0.95 * h[0], "e-R1 h_min {} not below conventional {}", h[2], h[0]);
+    assert!(h[3] < 0.95 * h[0], "e-R2 h_min {} not below conventional {}", h[3], h[0]);
+    assert!(w[5] < 0.99 * w[4], "friction with P_high 12 MPa ({}) not below 6 MPa ({})", w[5], w[4]);
+    assert!(w[4] < 0.97 * w[0], "a-R1 friction {} not below conventional {}", w[4], w[0]);
+    // Thesis: friction power 172 W for the conventional bearing (Eq. 3.14–3.15).
+    assert!((w[0] / 172.0 - 1.0).abs() < 0.02, "conventional friction {} W vs thesis 172 W", w[0]);
+}
+
+/// Coupled piezo injector (§6.2.3): the staggered injector–film coupling converges with
+/// the step: halving the crank-angle step shrinks the change of the injection-pressure
+/// trace and of the lowest film thickness, and the two finest runs agree closely.
+#[test]
+fn coupled_injector_results_converge_with_the_step() {
+    let text = |steps: usize| {
+        format!(
+            r#"
+[study]
+name = "inj_steps"
+[machine]
+preset = "engine"
+speed_rpm = 3000
+[bearing]
+radius_m = 0.030
+width_m = 0.045
+clearance_m = 30e-6
+viscosity_pa_s = 0.005
+[film]
+grid = "40x9"
+[integration]
+scheme = "newton"
+steps_per_cycle = {steps}
+periodic_tol = 0.01
+[hybrid]
+land_ratio = 0.2
+orifice_diameter_m = 3e-3
+orifice_length_m = 25e-3
+include_conventional = false
+layouts = [ {{ name = "a", angles_deg = [180] }} ]
+rules = [ {{ kind = "preset", name = "R1", p_high_mpa = 10, p_low_mpa = 5 }} ]
+injector = {{ model = "piezo" }}
+"#
+        )
+    };
+    // (lowest h_min, P_inj trace of the final cycle at every 10°)
+    let mut runs = vec![];
+    for steps in [360usize, 720, 1440] {
+        let (s, t) = run(&text(steps), &format!("inj{steps}"));
+        assert_eq!(s.column("status").unwrap().str().unwrap().get(0), Some("ok"), "{s}");
+        let deg = col(&t, "crank_deg");
+        let p = col(&t, "p_inj_mpa_0");
+        // Every run has a step end at each multiple of 10°.
+        let mut trace: Vec<(f64, f64)> = deg.iter().zip(&p).filter(|(d, _)| (*d / 10.0 - (*d / 10.0).round()).abs() < 1e-9).map(|(d, p)| (*d, *p)).collect();
+        trace.sort_by(|a, b| a.0.total_cmp(&b.0));
+        assert_eq!(trace.len(), 72, "{steps} steps");
+        runs.push((col(&s, "h_min_um")[0], trace));
+    }
+    let diff = |a: &Vec<(f64, f64)>, b: &Vec<(f64, f64)>| -> f64 {
+        
+        a.iter().zip(b).map(|(x, y)| {
+            assert!((x.0 - y.0).abs() < 1e-9, "sample angles differ: {} vs {}", x.0, y.0);
+            (x.1 - y.1).abs()
+        }).fold(0.0, f64::max)
+    };
+    let d1 = diff(&runs[0].1, &runs[1].1);
+    let d2 = diff(&runs[1].1, &runs[2].1);
+    let (h0, h1, h2) = (runs[0].0, runs[1].0, runs[2].0);
+    println!("P_inj max change 360→720 {d1:.4} MPa, 720→1440 {d2:.4} MPa; h_min {h0:.4} {h1:.4} {h2:.4} µm");
+    assert!(d2 < d1, "P_inj trace does not converge with the step: {d1} then {d2} MPa");
+    // Regression: with the bare orifice conductance handed to the injector, P_inj changed by
+    // 0.18 then 0.63 MPa and h_min by 0.03 then 0.09 µm — diverging with refinement.
+    assert!(d2 < 0.02, "P_inj still changes by {d2} MPa between 720 and 1440 steps");
+    assert!((h2 - h1).abs() < 0.01 * h1, "h_min {h0} {h1} {h2}");
+    // The coupled injector tracks the rule (Fig. 6.34): ≈ P_high inside R1's window, ≈ P_low
+    // elsewhere away from the high-flow part of the cycle.
+    let at = |deg: f64| runs[2].1.iter().find(|x| (x.0 - deg).abs() < 1e-9).unwrap().1;
+    assert!((at(360.0) - 10.0).abs() < 0.2 && (at(400.0) - 10.0).abs() < 0.2, "P_inj in the window {} {}", at(360.0), at(400.0));
+    assert!((at(240.0) - 5.0).abs() < 0.1 && (at(560.0) - 5.0).abs() < 0.1, "P_inj outside {} {}", at(240.0), at(560.0));
+}
