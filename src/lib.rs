@@ -33,4 +33,5 @@ pub mod rotor;
 pub mod plot;
 pub mod results;
 pub mod runner;
+pub mod scheduler;
 pub mod study;

@@ -65,9 +65,36 @@ pub fn cases(study: &Study) -> Vec<Case> {
     out
 }
 
-/// Runs one case to its periodic orbit.
+/// A case's finite-film solver: one grid, one warm start (the problem's `slot` is the
+/// solver's business).
+pub trait CaseFilm {
+    fn solve(&mut self, problem: &FilmProblem<'_>) -> Result<crate::film::FilmResult, FilmError>;
+    /// The last solve's pressure field (Pa, `k·Nθ + j`).
+    fn pressure_field(&mut self) -> Option<Vec<f64>>;
+}
+
+/// A backend of the case's own, slot 0.
+pub struct OwnBackend(pub Box<dyn crate::backend::FilmBackend>);
+
+impl CaseFilm for OwnBackend {
+    fn solve(&mut self, problem: &FilmProblem<'_>) -> Result<crate::film::FilmResult, FilmError> {
+        self.0.solve_batch(&[FilmProblem { slot: 0, ..*problem }]).pop().expect("one result per problem")
+    }
+    fn pressure_field(&mut self) -> Option<Vec<f64>> {
+        self.0.pressure_field(0)
+    }
+}
+
+/// Runs one case to its periodic orbit with a film backend of its own.
 pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
+    run_case_with(study, case, None)
+}
+
+/// Runs one case to its periodic orbit; its finite-film solves go to `film` (e.g. a
+/// lockstep handle of [`crate::scheduler`]), or to a backend of its own when `None`.
+pub fn run_case_with(study: &Study, case: &Case, film: Option<&mut dyn CaseFilm>) -> CaseOutcome {
     let t0 = Instant::now();
+    let mut film_solver = film;
     let mut fields: Vec<(f64, Vec<f64>, Vec<f64>, Vec<f64>)> = vec![];
     let mut injector_trace: std::collections::HashMap<u64, Vec<(f64, f64)>> = Default::default();
     let result = (|| -> Result<CycleResult, String> {
@@ -171,7 +198,14 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
         match study.film.model {
             FilmModel::Finite => {
                 let grid = Grid::new(bearing, study.grid_spec().map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
-                let mut backend = make_backend(study.film.solver, study.film.solver_params).map_err(|e| e.to_string())?;
+                let mut own;
+                let backend: &mut dyn CaseFilm = match film_solver.take() {
+                    Some(f) => f,
+                    None => {
+                        own = OwnBackend(make_backend(study.film.solver, study.film.solver_params).map_err(|e| e.to_string())?);
+                        &mut own
+                    }
+                };
                 let dth = cycle_deg / study.integration.steps_per_cycle as f64;
                 let want = &study.output.pressure_fields_deg;
                 let theta_deg: Vec<f64> = grid.theta.iter().map(|t| t.to_degrees()).collect();
@@ -179,15 +213,9 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
                 let fields = &mut fields;
                 let mut film = |deg: f64, s: &JournalState| -> Result<_, FilmError> {
                     let p = pressures(deg, s, &mut p_inj, &mut |pv: &[f64]| {
-                        backend
-                            .solve_batch(&[FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: pv }])
-                            .pop()
-                            .expect("one result per problem")
+                        backend.solve(&FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: pv })
                     })?;
-                    let r = backend
-                        .solve_batch(&[FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: &p }])
-                        .pop()
-                        .expect("one result per problem");
+                    let r = backend.solve(&FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: &p });
                     // Keep the field of the step nearest each requested angle; the last
                     // solve of a step is its accepted state, and the last cycle overwrites
                     // earlier ones, so the final cycle's field remains.
@@ -195,7 +223,7 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
                     for &w in want {
                         let d = (tc - w).rem_euclid(cycle_deg);
                         if (d.min(cycle_deg - d)) <= 0.5 * dth && r.is_ok() {
-                            if let Some(f) = backend.pressure_field(0) {
+                            if let Some(f) = backend.pressure_field() {
                                 let pm: Vec<f64> = f.iter().map(|v| v * 1e-6).collect();
                                 match fields.iter_mut().find(|e| e.0 == w) {
                                     Some(e) => e.3 = pm,
@@ -226,15 +254,26 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
     CaseOutcome { case: case.clone(), result, wall_s: t0.elapsed().as_secs_f64(), fields, injector_trace }
 }
 
-/// Runs all cases (in parallel on the CPU; one after the other when the film runs on the GPU).
+/// Whether this study's cases share one backend in lockstep (see [`crate::scheduler`]).
+pub fn uses_lockstep(study: &Study) -> bool {
+    use crate::study::Schedule;
+    study.film.model == FilmModel::Finite
+        && match study.film.schedule {
+            Schedule::Auto => study.film.solver == SolverKind::Gpu,
+            Schedule::Lockstep => true,
+            Schedule::PerCandidate => false,
+        }
+}
+
+/// Runs all cases: in lockstep on one shared backend (GPU by default), or each with its
+/// own backend, in parallel over candidates (CPU by default).
 pub fn run_all(study: &Study) -> Vec<CaseOutcome> {
     let cs = cases(study);
     let n = cs.len();
     let done = std::sync::atomic::AtomicUsize::new(0);
     let t0 = Instant::now();
     // One log line per finished case (with ETA): readable in CI and Slurm logs alike.
-    let one = |c: &Case| {
-        let o = run_case(study, c);
+    let log = |o: &CaseOutcome| {
         let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
         let el = t0.elapsed().as_secs_f64();
         let eta = el / k as f64 * (n - k) as f64;
@@ -242,17 +281,36 @@ pub fn run_all(study: &Study) -> Vec<CaseOutcome> {
             Ok(_) => "ok".to_string(),
             Err(e) => format!("failed: {e}"),
         };
-        tracing::info!(target: "oilfilm", "[{k}/{n}] {}: {st} ({:.1} s; elapsed {:.0} s, ETA {:.0} s)", c.label, o.wall_s, el, eta);
+        tracing::info!(target: "oilfilm", "[{k}/{n}] {}: {st} ({:.1} s; elapsed {:.0} s, ETA {:.0} s)", o.case.label, o.wall_s, el, eta);
         if !tracing::enabled!(tracing::Level::INFO) {
-            eprintln!("[{k}/{n}] {}: {st} ({:.1} s; elapsed {el:.0} s, ETA {eta:.0} s)", c.label, o.wall_s);
+            eprintln!("[{k}/{n}] {}: {st} ({:.1} s; elapsed {el:.0} s, ETA {eta:.0} s)", o.case.label, o.wall_s);
         }
-        o
     };
-    if study.film.solver == SolverKind::Gpu {
-        cs.iter().map(one).collect()
-    } else {
-        cs.par_iter().map(one).collect()
+    if uses_lockstep(study) {
+        let mut out: Vec<Option<CaseOutcome>> = vec![None; n];
+        match make_backend(study.film.solver, study.film.solver_params) {
+            Ok(mut backend) => {
+                let info = crate::scheduler::run_lockstep(study, &cs, backend.as_mut(), study.film.lockstep_batch, &mut |i, o| {
+                    log(&o);
+                    out[i] = Some(o);
+                });
+                tracing::info!(target: "oilfilm", "lockstep on {}: {} batches, {:.1} solves per batch (largest {})", backend.name(), info.batches, info.mean_batch(), info.max_batch);
+            }
+            Err(e) => {
+                for (i, c) in cs.iter().enumerate() {
+                    out[i] = Some(CaseOutcome { case: c.clone(), result: Err(e.to_string()), wall_s: 0.0, fields: vec![], injector_trace: Default::default() });
+                }
+            }
+        }
+        return out.into_iter().map(|o| o.expect("every case reports")).collect();
     }
+    cs.par_iter()
+        .map(|c| {
+            let o = run_case(study, c);
+            log(&o);
+            o
+        })
+        .collect()
 }
 
 /// Summary row of a case (thesis crank angle θc in the angle columns).

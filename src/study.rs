@@ -127,6 +127,30 @@ pub struct FilmSection {
     pub backend: crate::backend::Backend,
     #[serde(default)]
     pub solver_params: SolverParams,
+    /// How candidates share film solves: `auto` (default: lockstep on the GPU, where one
+    /// dispatch of many grids beats many tiny ones; one backend per candidate on the CPU,
+    /// where rayon over candidates needs no synchronisation per solve), `lockstep`, or
+    /// `per_candidate`. Results are the same either way (`src/scheduler.rs`).
+    #[serde(default)]
+    pub schedule: Schedule,
+    /// Candidates in flight in a lockstep batch. 256: fills a GPU with 90×21 grids (one
+    /// workgroup each) while keeping the worker threads' memory small.
+    #[serde(default = "default_lockstep_batch")]
+    pub lockstep_batch: usize,
+}
+
+/// See [`FilmSection::schedule`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Schedule {
+    #[default]
+    Auto,
+    Lockstep,
+    PerCandidate,
+}
+
+fn default_lockstep_batch() -> usize {
+    256
 }
 
 fn default_grid() -> String {
@@ -143,6 +167,8 @@ impl Default for FilmSection {
             solver: SolverKind::default(),
             backend: crate::backend::Backend::default(),
             solver_params: SolverParams::default(),
+            schedule: Schedule::default(),
+            lockstep_batch: default_lockstep_batch(),
         }
     }
 }
@@ -417,6 +443,9 @@ impl Study {
             return Err(range("integration.corrector_tol", i.corrector_tol.to_string(), "0 < corrector_tol < 1"));
         }
         let p = &self.film.solver_params;
+        if !(1..=65_536).contains(&self.film.lockstep_batch) {
+            return Err(range("film.lockstep_batch", self.film.lockstep_batch.to_string(), "1 ≤ lockstep_batch ≤ 65536"));
+        }
         if !(p.tolerance > 0.0 && p.tolerance < 1.0) {
             return Err(range("film.solver_params.tolerance", p.tolerance.to_string(), "0 < tolerance < 1"));
         }

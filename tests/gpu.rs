@@ -370,3 +370,47 @@ fn coupled_engine_cycle_gpu_matches_cpu_within_1pct() {
     assert!((hg / hc - 1.0).abs() < 0.01, "h_min {hg} vs {hc}");
     assert!((pg / pc - 1.0).abs() < 0.01, "p_max {pg} vs {pc}");
 }
+
+/// A small sweep (two speeds) in lockstep on the GPU backend — one batch of all candidates
+/// per film call — against each candidate alone on the CPU: lowest h_min and highest p_max
+/// within 1 %, and the batches really hold both candidates. (Hybrid grids on the GPU are
+/// checked by `random_batch_with_injection_matches_cpu`; kept small for the software adapter.)
+#[test]
+fn lockstep_sweep_on_gpu_matches_cpu_within_1pct() {
+    use oilfilm::runner::{cases, run_case, CaseOutcome};
+    let Some(mut g) = gpu_backend(SolverParams::default(), "lockstep_sweep_on_gpu_matches_cpu_within_1pct") else { return };
+    let text = r#"
+[study]
+name = "gpu_lockstep"
+[machine]
+preset = "engine"
+speed_rpm = [2400, 3000]
+[bearing]
+radius_m = 0.030
+width_m = 0.045
+clearance_m = 30e-6
+viscosity_pa_s = 0.005
+[film]
+grid = "40x9"
+[integration]
+steps_per_cycle = 180
+max_cycles = 3
+periodic_tol = 0.5
+"#;
+    let study = oilfilm::study::Study::from_str_named(text, "gpu_lockstep.toml").unwrap();
+    let cs = cases(&study);
+    assert_eq!(cs.len(), 2);
+    let mut out: Vec<Option<CaseOutcome>> = vec![None; cs.len()];
+    let info = oilfilm::scheduler::run_lockstep(&study, &cs, g.as_mut(), 64, &mut |i, o| out[i] = Some(o));
+    eprintln!("gpu lockstep: {info:?}, mean batch {:.2}", info.mean_batch());
+    assert_eq!(info.max_batch, 2);
+    assert!(info.mean_batch() > 1.5, "{info:?}");
+    for (c, o) in cs.iter().zip(out) {
+        let gpu = o.unwrap().result.unwrap();
+        let cpu = run_case(&study, c).result.unwrap();
+        let (hg, hc) = (gpu.h_min().0, cpu.h_min().0);
+        let (pg, pc) = (gpu.p_max().0, cpu.p_max().0);
+        eprintln!("{}: h_min gpu {:.4} cpu {:.4} µm, p_max gpu {:.3} cpu {:.3} MPa", c.label, hg * 1e6, hc * 1e6, pg * 1e-6, pc * 1e-6);
+        assert!((hg / hc - 1.0).abs() < 0.01 && (pg / pc - 1.0).abs() < 0.01, "{}", c.label);
+    }
+}

@@ -1,0 +1,194 @@
+//! Lockstep scheduler: many candidates' coupled cycles advance together and their film
+//! solves go to **one** backend as one batch — one GPU dispatch batch instead of one tiny
+//! dispatch per candidate, or rayon across the batch's grids on the CPU.
+//!
+//! Each candidate runs its ordinary cycle (`runner::run_case_with`) on a worker thread; its
+//! film calls go to a [`LockstepFilm`] handle that posts the problem to the coordinator
+//! (the calling thread) and blocks. The coordinator waits until every worker that is inside
+//! a candidate has posted its next solve, then calls `FilmBackend::solve_batch` once for all
+//! of them and answers each. A worker whose candidate reaches its periodic orbit, or fails,
+//! leaves the batch and takes the next candidate; its slot's warm start is released, so a
+//! candidate never starts from another candidate's field.
+//!
+//! Determinism: slots are independent in every backend (a grid's solve never reads another
+//! grid), and each candidate starts cold, so a candidate's numbers do not depend on the batch
+//! size, on which worker ran it, or on what else was in the batch — on the CPU they are
+//! bit-identical to running each candidate with a backend of its own (`tests/scheduler.rs`).
+
+use crate::backend::{FilmBackend, FilmProblem};
+use crate::bearing::{Bearing, JournalState};
+use crate::film::FilmResult;
+use crate::grid::Grid;
+use crate::reynolds::{FilmError, FilmOptions};
+use crate::runner::{run_case_with, Case, CaseFilm, CaseOutcome};
+use crate::study::Study;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc::{channel, Receiver, Sender};
+use std::sync::Arc;
+
+/// What a lockstep run did, for logs and benchmarks.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LockstepInfo {
+    /// `solve_batch` calls.
+    pub batches: usize,
+    /// Film solves over all batches.
+    pub solves: usize,
+    /// Largest batch.
+    pub max_batch: usize,
+}
+
+impl LockstepInfo {
+    pub fn mean_batch(&self) -> f64 {
+        if self.batches == 0 {
+            0.0
+        } else {
+            self.solves as f64 / self.batches as f64
+        }
+    }
+}
+
+struct SolveRequest {
+    slot: usize,
+    bearing: Arc<Bearing>,
+    grid: Arc<Grid>,
+    options: FilmOptions,
+    state: JournalState,
+    p_inj_pa: Vec<f64>,
+    reply: Sender<Result<FilmResult, FilmError>>,
+}
+
+enum Msg {
+    Started,
+    Solve(SolveRequest),
+    Field { slot: usize, reply: Sender<Option<Vec<f64>>> },
+    Finished { slot: usize, index: usize, outcome: Box<CaseOutcome> },
+}
+
+/// A worker's film handle: posts each solve to the coordinator and waits for its answer.
+pub struct LockstepFilm {
+    slot: usize,
+    tx: Sender<Msg>,
+    // The case's bearing and grid are fixed for the whole cycle: shared once, not per solve.
+    cached: Option<(*const Bearing, *const Grid, Arc<Bearing>, Arc<Grid>)>,
+}
+
+impl CaseFilm for LockstepFilm {
+    fn solve(&mut self, problem: &FilmProblem<'_>) -> Result<FilmResult, FilmError> {
+        let (pb, pg) = (problem.bearing as *const Bearing, problem.grid as *const Grid);
+        let (bearing, grid) = match &self.cached {
+            Some((b, g, ab, ag)) if *b == pb && *g == pg => (ab.clone(), ag.clone()),
+            _ => {
+                let (ab, ag) = (Arc::new(problem.bearing.clone()), Arc::new(problem.grid.clone()));
+                self.cached = Some((pb, pg, ab.clone(), ag.clone()));
+                (ab, ag)
+            }
+        };
+        let (reply, rx) = channel();
+        let req = SolveRequest { slot: self.slot, bearing, grid, options: *problem.options, state: problem.state, p_inj_pa: problem.p_inj_pa.to_vec(), reply };
+        self.tx.send(Msg::Solve(req)).map_err(|_| FilmError::Backend("lockstep coordinator stopped".into()))?;
+        rx.recv().map_err(|_| FilmError::Backend("lockstep coordinator stopped".into()))?
+    }
+
+    fn pressure_field(&mut self) -> Option<Vec<f64>> {
+        let (reply, rx) = channel();
+        self.tx.send(Msg::Field { slot: self.slot, reply }).ok()?;
+        rx.recv().ok().flatten()
+    }
+}
+
+/// Runs `cases` in lockstep on `backend` with at most `batch` candidates in flight, calling
+/// `on_done(index, outcome)` on this thread as each finishes (in finishing order; `index`
+/// is the position in `cases`). Returns the batching statistics.
+pub fn run_lockstep(
+    study: &Study,
+    cases: &[Case],
+    backend: &mut dyn FilmBackend,
+    batch: usize,
+    on_done: &mut dyn FnMut(usize, CaseOutcome),
+) -> LockstepInfo {
+    let workers = batch.max(1).min(cases.len());
+    let mut info = LockstepInfo::default();
+    if workers == 0 {
+        return info;
+    }
+    let next = AtomicUsize::new(0);
+    let (tx, rx): (Sender<Msg>, Receiver<Msg>) = channel();
+    std::thread::scope(|scope| {
+        for slot in 0..workers {
+            let tx = tx.clone();
+            let next = &next;
+            std::thread::Builder::new()
+                .name(format!("oilfilm-lockstep-{slot}"))
+                .spawn_scoped(scope, move || loop {
+                    let index = next.fetch_add(1, Ordering::Relaxed);
+                    if index >= cases.len() {
+                        break;
+                    }
+                    if tx.send(Msg::Started).is_err() {
+                        break;
+                    }
+                    let mut film = LockstepFilm { slot, tx: tx.clone(), cached: None };
+                    let case = &cases[index];
+                    // A panic inside one candidate must not hang the batch: it becomes
+                    // that candidate's failure row.
+                    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_case_with(study, case, Some(&mut film))))
+                        .unwrap_or_else(|p| {
+                            let why = p.downcast_ref::<String>().cloned().or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_default();
+                            CaseOutcome {
+                                case: case.clone(),
+                                result: Err(format!("internal error (panic): {why}")),
+                                wall_s: 0.0,
+                                fields: vec![],
+                                injector_trace: Default::default(),
+                            }
+                        });
+                    if tx.send(Msg::Finished { slot, index, outcome: Box::new(outcome) }).is_err() {
+                        break;
+                    }
+                })
+                .expect("spawn lockstep worker");
+        }
+        drop(tx);
+        coordinate(rx, backend, cases.len(), on_done, &mut info);
+    });
+    info
+}
+
+fn coordinate(rx: Receiver<Msg>, backend: &mut dyn FilmBackend, n: usize, on_done: &mut dyn FnMut(usize, CaseOutcome), info: &mut LockstepInfo) {
+    let mut busy = 0usize;
+    let mut done = 0usize;
+    let mut pending: Vec<SolveRequest> = vec![];
+    while done < n {
+        let Ok(msg) = rx.recv() else { break };
+        match msg {
+            Msg::Started => busy += 1,
+            Msg::Solve(r) => pending.push(r),
+            Msg::Field { slot, reply } => {
+                let _ = reply.send(backend.pressure_field(slot));
+            }
+            Msg::Finished { slot, index, outcome } => {
+                busy -= 1;
+                done += 1;
+                backend.release(slot);
+                on_done(index, *outcome);
+            }
+        }
+        // Every candidate in flight is waiting on its film: solve them all at once.
+        if busy > 0 && pending.len() == busy {
+            // Slot order, so the batch's layout does not depend on message arrival order.
+            pending.sort_by_key(|r| r.slot);
+            let problems: Vec<FilmProblem<'_>> = pending
+                .iter()
+                .map(|r| FilmProblem { slot: r.slot, bearing: &r.bearing, grid: &r.grid, options: &r.options, state: r.state, p_inj_pa: &r.p_inj_pa })
+                .collect();
+            let results = backend.solve_batch(&problems);
+            info.batches += 1;
+            info.solves += problems.len();
+            info.max_batch = info.max_batch.max(problems.len());
+            drop(problems);
+            for (r, res) in pending.drain(..).zip(results) {
+                let _ = r.reply.send(res);
+            }
+        }
+    }
+}

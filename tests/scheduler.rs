@@ -1,0 +1,111 @@
+//! The lockstep scheduler (`src/scheduler.rs`): candidates batched onto one backend give
+//! exactly the numbers of candidates run one by one with backends of their own, whatever
+//! the batch size; failures stay with their candidate; the GPU path runs a sweep in lockstep.
+use oilfilm::backend::{make_backend, SolverKind, SolverParams};
+use oilfilm::runner::{cases, run_all, run_case, uses_lockstep, CaseOutcome};
+use oilfilm::scheduler::run_lockstep;
+use oilfilm::study::Study;
+
+/// Engine, coarse grid: the conventional bearing + 4 hybrid designs (one with the coupled
+/// piezo injector, one attitude-window rule) at two speeds = 10 candidates.
+fn study(extra_film: &str) -> Study {
+    let text = format!(
+        r#"
+[study]
+name = "lockstep"
+[machine]
+preset = "engine"
+speed_rpm = [2400, 3000]
+[bearing]
+radius_m = 0.030
+width_m = 0.045
+clearance_m = 30e-6
+viscosity_pa_s = 0.005
+[film]
+grid = "40x9"
+{extra_film}
+[integration]
+steps_per_cycle = 360
+periodic_tol = 0.01
+[hybrid]
+land_ratio = 0.2
+orifice_diameter_m = 3e-3
+orifice_length_m = 25e-3
+layouts = [ {{ name = "a", angles_deg = [180] }}, {{ name = "f", angles_deg = [180, 225] }} ]
+rules = [ {{ kind = "preset", name = "R1", p_high_mpa = 10, p_low_mpa = 5 }}, {{ kind = "preset", name = "R4", p_high_mpa = 8 }} ]
+"#
+    );
+    Study::from_str_named(&text, "lockstep.toml").unwrap()
+}
+
+fn lockstep(study: &Study, batch: usize) -> (Vec<CaseOutcome>, oilfilm::scheduler::LockstepInfo) {
+    let cs = cases(study);
+    let mut backend = make_backend(SolverKind::Sor, SolverParams::default()).unwrap();
+    let mut out: Vec<Option<CaseOutcome>> = vec![None; cs.len()];
+    let info = run_lockstep(study, &cs, backend.as_mut(), batch, &mut |i, o| {
+        assert!(out[i].is_none(), "candidate {i} reported twice");
+        out[i] = Some(o);
+    });
+    (out.into_iter().map(|o| o.expect("every candidate reports")).collect(), info)
+}
+
+#[test]
+fn lockstep_equals_per_candidate_bit_for_bit_whatever_the_batch() {
+    let s = study("");
+    let cs = cases(&s);
+    assert_eq!(cs.len(), 10);
+    let alone: Vec<CaseOutcome> = cs.iter().map(|c| run_case(&s, c)).collect();
+    let failed = alone.iter().filter(|o| o.result.is_err()).count();
+    // On this coarse grid Newton's corrector stalls for 3 of the 2400 rpm hybrid candidates:
+    // a natural mix of failures and successes, which must come out the same in lockstep.
+    assert!(failed < cs.len() / 2, "{:?}", alone.iter().map(|o| o.result.as_ref().err()).collect::<Vec<_>>());
+    for batch in [1usize, 3, 16] {
+        let (ls, info) = lockstep(&s, batch);
+        println!("batch {batch}: {info:?}, mean {:.2}", info.mean_batch());
+        assert_eq!(info.max_batch, batch.min(cs.len()), "batch {batch}");
+        assert!(info.mean_batch() > 0.5 * batch.min(cs.len()) as f64 || batch == 1, "batches mostly partial: {info:?}");
+        for (a, b) in alone.iter().zip(&ls) {
+            assert_eq!(a.case.candidate_id, b.case.candidate_id);
+            // Bit-identical cycles (every sample, every film result), not just close.
+            assert!(a.result == b.result, "candidate {} ({}) differs with batch {batch}", a.case.candidate_id, a.case.label);
+            assert_eq!(a.injector_trace, b.injector_trace);
+        }
+        let solves: usize = ls.iter().filter_map(|o| o.result.as_ref().ok()).map(|c| c.film_solves).sum();
+        assert!(info.solves >= solves, "every film solve goes through the batch: {} < {solves}", info.solves);
+    }
+}
+
+#[test]
+fn lockstep_keeps_failures_with_their_candidate() {
+    // Two cycles at most: every candidate fails (not periodic) — each with its own reason and
+    // crank angle, the same as when run alone — and the sweep still reports all of them.
+    let mut s = study("");
+    s.integration.max_cycles = 2;
+    let cs = cases(&s);
+    let alone: Vec<CaseOutcome> = cs.iter().map(|c| run_case(&s, c)).collect();
+    let (ls, _) = lockstep(&s, 4);
+    assert_eq!(ls.len(), cs.len());
+    for (a, b) in alone.iter().zip(&ls) {
+        assert!(b.result.is_err());
+        assert!(a.result == b.result, "candidate {}: {:?} vs {:?}", a.case.label, a.result.as_ref().err(), b.result.as_ref().err());
+    }
+}
+
+#[test]
+fn schedule_setting_selects_lockstep_and_run_all_matches() {
+    let auto = study("");
+    assert!(!uses_lockstep(&auto), "auto on the CPU: one backend per candidate");
+    let ls = study("schedule = \"lockstep\"\nlockstep_batch = 4");
+    assert!(uses_lockstep(&ls));
+    assert!(uses_lockstep(&study("solver = \"gpu\"")), "auto on the GPU: lockstep");
+    assert!(!uses_lockstep(&study("solver = \"gpu\"\nschedule = \"per_candidate\"")));
+    let a = run_all(&auto);
+    let b = run_all(&ls);
+    for (x, y) in a.iter().zip(&b) {
+        assert!(x.result == y.result, "{}", x.case.label);
+    }
+    let e = Study::from_str_named("[study]\nname='x'\n[machine]\npreset='engine'\nspeed_rpm=3000\n[bearing]\nradius_m=0.03\nwidth_m=0.045\nclearance_m=30e-6\nviscosity_pa_s=0.005\n[film]\nlockstep_batch = 0\n", "bad.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("film.lockstep_batch") && e.contains("0") && e.contains("1 ≤ lockstep_batch"), "{e}");
+}
