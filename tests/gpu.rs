@@ -6,6 +6,7 @@
 //!   backends. Without an adapter they fail, unless `OILFILM_ALLOW_NO_GPU=1`, in which
 //!   case they print a skip line and pass.
 
+mod common;
 use oilfilm::backend::{make_backend, FilmBackend, FilmProblem, SolverKind, SolverParams};
 use oilfilm::gpu::{self, types};
 use oilfilm::statics::{static_point, unit_bearing};
@@ -354,7 +355,7 @@ fn coupled_engine_cycle_gpu_matches_cpu_within_1pct() {
     // Coarse in time and few cycles: bounded on a software adapter; the comparison is
     // between two film backends on the same discrete problem.
     let settings = CycleSettings { steps_per_cycle: 180, max_cycles: 3, periodic_tol: 0.5, ..Default::default() };
-    let mut run = |be: &mut Box<dyn FilmBackend>| {
+    let run = |be: &mut Box<dyn FilmBackend>| {
         let mut film = |_deg: f64, s: &JournalState| {
             be.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap()
         };
@@ -379,25 +380,14 @@ fn coupled_engine_cycle_gpu_matches_cpu_within_1pct() {
 fn lockstep_sweep_on_gpu_matches_cpu_within_1pct() {
     use oilfilm::runner::{cases, run_case, CaseOutcome};
     let Some(mut g) = gpu_backend(SolverParams::default(), "lockstep_sweep_on_gpu_matches_cpu_within_1pct") else { return };
-    let text = r#"
-[study]
-name = "gpu_lockstep"
-[machine]
-preset = "engine"
-speed_rpm = [2400, 3000]
-[bearing]
-radius_m = 0.030
-width_m = 0.045
-clearance_m = 30e-6
-viscosity_pa_s = 0.005
-[film]
-grid = "40x9"
+    let text = common::engine_head("gpu_lockstep", "[2400, 3000]")
+        + r#"grid = "40x9"
 [integration]
 steps_per_cycle = 180
 max_cycles = 3
 periodic_tol = 0.5
 "#;
-    let study = oilfilm::study::Study::from_str_named(text, "gpu_lockstep.toml").unwrap();
+    let study = oilfilm::study::Study::from_str_named(&text, "gpu_lockstep.toml").unwrap();
     let cs = cases(&study);
     assert_eq!(cs.len(), 2);
     let mut out: Vec<Option<CaseOutcome>> = vec![None; cs.len()];

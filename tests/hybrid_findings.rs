@@ -6,6 +6,8 @@
 use polars::prelude::*;
 use std::process::Command;
 
+mod common;
+
 /// Runs `oilfilm run` on `text`; returns (summary, timeseries).
 fn run(text: &str, tag: &str) -> (DataFrame, DataFrame) {
     let dir = std::env::temp_dir().join(format!("oilfilm-findings-{tag}-{}", std::process::id()));
@@ -80,20 +82,9 @@ fn engine_r3_raises_pmax_e_lowers_hmin_and_higher_p_high_lowers_friction() {
 #[test]
 fn coupled_injector_results_converge_with_the_step() {
     let text = |steps: usize| {
-        format!(
-            r#"
-[study]
-name = "inj_steps"
-[machine]
-preset = "engine"
-speed_rpm = 3000
-[bearing]
-radius_m = 0.030
-width_m = 0.045
-clearance_m = 30e-6
-viscosity_pa_s = 0.005
-[film]
-grid = "40x9"
+        common::engine_head("inj_steps", "3000")
+            + &format!(
+                r#"grid = "40x9"
 [integration]
 scheme = "newton"
 steps_per_cycle = {steps}

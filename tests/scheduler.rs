@@ -6,23 +6,14 @@ use oilfilm::runner::{cases, run_all, run_case, uses_lockstep, CaseOutcome};
 use oilfilm::scheduler::run_lockstep;
 use oilfilm::study::Study;
 
+mod common;
+
 /// Engine, coarse grid: the conventional bearing + 4 hybrid designs (one with the coupled
 /// piezo injector, one attitude-window rule) at two speeds = 10 candidates.
 fn study(extra_film: &str) -> Study {
-    let text = format!(
-        r#"
-[study]
-name = "lockstep"
-[machine]
-preset = "engine"
-speed_rpm = [2400, 3000]
-[bearing]
-radius_m = 0.030
-width_m = 0.045
-clearance_m = 30e-6
-viscosity_pa_s = 0.005
-[film]
-grid = "40x9"
+    let text = common::engine_head("lockstep", "[2400, 3000]")
+        + &format!(
+            r#"grid = "40x9"
 {extra_film}
 [integration]
 steps_per_cycle = 360
