@@ -37,6 +37,16 @@ enum Command {
         #[arg(long)]
         filter: Option<String>,
     },
+    /// Resolve a study's design space without running it: print the candidate count and
+    /// write <out>/design.parquet (one row per case, every parameter; study hash and seed in
+    /// the file metadata).
+    Plan {
+        /// Study file (TOML).
+        study: std::path::PathBuf,
+        /// Output directory (default: out/<study name>).
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
+    },
     /// Check a study file without running it.
     Validate {
         /// Study file (TOML).
@@ -297,8 +307,19 @@ fn main() {
             Ok(())
         })(),
         Command::Validate { study } => oilfilm::study::Study::from_file(&study).map(|s| {
-            println!("{}: ok — {} case(s)", study.display(), oilfilm::runner::cases(&s).len());
+            let (candidates, baselines, dropped) = oilfilm::design::counts(&s);
+            println!("{}: ok — {} case(s): {candidates} candidates ({dropped} dropped by constraints), {baselines} conventional baseline(s)", study.display(), candidates + baselines);
         }).map_err(Into::into),
+        Command::Plan { study, out } => (|| -> Result<()> {
+            let s = oilfilm::study::Study::from_file(&study)?;
+            let out = out.unwrap_or_else(|| std::path::PathBuf::from("out").join(&s.study.name));
+            let t0 = std::time::Instant::now();
+            let rep = oilfilm::design::write_plan(&s, &out)?;
+            println!("{}: {rep}", study.display());
+            let seed = rep.seed.map(|v| format!(", seed {v}")).unwrap_or_default();
+            println!("wrote {} (study hash {}{seed}) in {:.2} s", rep.path.display(), rep.study_hash, t0.elapsed().as_secs_f64());
+            Ok(())
+        })(),
     };
     if let Err(e) = r {
         // One clear line (with its causes), never a backtrace or panic.

@@ -12,7 +12,8 @@ use crate::cycle::{run_cycle, CycleResult};
 use crate::grid::Grid;
 use crate::mechanism::Drive;
 use crate::reynolds::{FilmError, FilmOptions};
-use crate::results::{to_frame, write_parquet, ResultsError, Row};
+use crate::results::{to_frame, write_parquet, ResultsError, Row, Value};
+use std::sync::Arc;
 use crate::injection::RuleInput;
 use crate::study::{Design, Study};
 use rayon::prelude::*;
@@ -26,6 +27,14 @@ pub struct Case {
     pub label: String,
     pub speed_rpm: f64,
     pub design: Design,
+    /// The candidate's own study when a `[sweep]` made it (run and tabulated with it);
+    /// `None`: the study the case came from.
+    pub study: Option<Arc<Study>>,
+    /// Swept parameter values, one summary column each (unit in the name).
+    pub params: Vec<(String, Value)>,
+    /// Key of the machine (`Study::machine_key`): the power-saving columns compare each
+    /// case with the conventional baseline of the same key and speed.
+    pub machine_key: String,
 }
 
 /// What a case produced.
@@ -41,32 +50,90 @@ pub struct CaseOutcome {
     pub injector_trace: std::collections::HashMap<u64, Vec<(f64, f64)>>,
 }
 
+/// The label of a design at a speed (as the tables and progress lines show it).
+fn case_label(study: &Study, d: &Design, speed_rpm: f64) -> String {
+    if study.hybrid.is_some() {
+        let p = if d.rows.is_empty() {
+            String::new()
+        } else if d.p_low_mpa > 0.0 && d.p_low_mpa != d.p_high_mpa {
+            format!(" {}/{} MPa", d.p_high_mpa, d.p_low_mpa)
+        } else {
+            format!(" {} MPa", d.p_high_mpa)
+        };
+        let inj = if d.injection == "prescribed" || d.injection == "none" { String::new() } else { format!(" {}", d.injection) };
+        format!("{} {}{p}{inj} {} rpm", d.layout, d.rule, speed_rpm)
+    } else {
+        format!("{} {} rpm", study.study.name, speed_rpm)
+    }
+}
+
+/// Every case of a study. Without `[sweep]`: speeds × designs (conventional first when
+/// included). With `[sweep]`: first one conventional baseline per distinct machine and
+/// speed (when `[hybrid]` includes the conventional bearing), then every candidate's
+/// speeds × hybrid designs; `candidate_id` numbers them in that order.
 pub fn cases(study: &Study) -> Vec<Case> {
+    if let Some(d) = &study.design {
+        return sweep_cases(study, d);
+    }
     let designs = study.designs();
+    let key = study.machine_key();
     let mut out = vec![];
     for speed_rpm in study.machine.speed_rpm.values() {
         for d in &designs {
-            let label = if study.hybrid.is_some() {
-                let p = if d.rows.is_empty() {
-                    String::new()
-                } else if d.p_low_mpa > 0.0 && d.p_low_mpa != d.p_high_mpa {
-                    format!(" {}/{} MPa", d.p_high_mpa, d.p_low_mpa)
-                } else {
-                    format!(" {} MPa", d.p_high_mpa)
-                };
-                let inj = if d.injection == "prescribed" || d.injection == "none" { String::new() } else { format!(" {}", d.injection) };
-                format!("{} {}{p}{inj} {} rpm", d.layout, d.rule, speed_rpm)
-            } else {
-                format!("{} {} rpm", study.study.name, speed_rpm)
-            };
-            out.push(Case { candidate_id: out.len(), label, speed_rpm, design: d.clone() });
+            let label = case_label(study, d, speed_rpm);
+            out.push(Case { candidate_id: out.len(), label, speed_rpm, design: d.clone(), study: None, params: vec![], machine_key: key.clone() });
         }
     }
     out
 }
 
+fn sweep_cases(study: &Study, d: &crate::design::ResolvedDesign) -> Vec<Case> {
+    let with_baseline = study.hybrid.as_ref().is_some_and(|h| h.include_conventional);
+    let (mut baselines, mut out): (Vec<Case>, Vec<Case>) = (vec![], vec![]);
+    let fmt = |v: &Value| match v {
+        Value::F64(x) => format!("{x}"),
+        Value::I64(x) => format!("{x}"),
+        Value::Str(s) => s.clone(),
+    };
+    for c in &d.candidates {
+        let cs = Arc::new(d.candidate_study(study, c));
+        let params = d.columns(c, false);
+        let machine = d.columns(c, true);
+        // Label suffix: the machine parameters, and the hybrid settings the design label
+        // does not show (land ratio, orifice size…).
+        let suffix: String = d
+            .params
+            .iter()
+            .zip(&params)
+            .filter(|(p, _)| !p.design_level || p.name.contains('.') || matches!(p.name.as_str(), "land_ratio" | "orifice_diameter_m" | "orifice_length_m"))
+            .filter(|(p, _)| p.column != "speed_rpm")
+            .map(|(p, (_, v))| format!(" {}={}", p.column, fmt(v)))
+            .collect();
+        let msuffix: String = d.params.iter().zip(&machine).filter(|(p, _)| !p.design_level && p.column != "speed_rpm").map(|(p, (_, v))| format!(" {}={}", p.column, fmt(v))).collect();
+        let designs: Vec<Design> = cs.designs().into_iter().filter(|x| cs.hybrid.is_none() || !x.rows.is_empty()).collect();
+        for speed_rpm in cs.machine.speed_rpm.values() {
+            if with_baseline && cs.hybrid.is_some() && !baselines.iter().any(|b| b.machine_key == c.machine_key && b.speed_rpm == speed_rpm) {
+                let conv = Design::conventional();
+                let label = format!("{}{msuffix}", case_label(&cs, &conv, speed_rpm));
+                baselines.push(Case { candidate_id: 0, label, speed_rpm, design: conv, study: Some(cs.clone()), params: machine.clone(), machine_key: c.machine_key.clone() });
+            }
+            for des in &designs {
+                let label = format!("{}{suffix}", case_label(&cs, des, speed_rpm));
+                out.push(Case { candidate_id: 0, label, speed_rpm, design: des.clone(), study: Some(cs.clone()), params: params.clone(), machine_key: c.machine_key.clone() });
+            }
+        }
+    }
+    baselines.extend(out);
+    for (i, c) in baselines.iter_mut().enumerate() {
+        c.candidate_id = i;
+    }
+    baselines
+}
+
 /// Runs one case to its periodic orbit.
 pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
+    // A sweep candidate runs with its own study.
+    let study = case.study.as_deref().unwrap_or(study);
     let t0 = Instant::now();
     let mut fields: Vec<(f64, Vec<f64>, Vec<f64>, Vec<f64>)> = vec![];
     let mut injector_trace: std::collections::HashMap<u64, Vec<(f64, f64)>> = Default::default();
@@ -239,17 +306,31 @@ pub fn run_all(study: &Study) -> Vec<CaseOutcome> {
     }
 }
 
-/// Summary row of a case (thesis crank angle θc in the angle columns).
-pub fn summary_row(study: &Study, o: &CaseOutcome) -> Row {
+/// Design columns of a case: id, label, speed, layout, rule, orifice rows, hybrid
+/// settings, machine key and every swept parameter (the part of the summary row known
+/// before running; `oilfilm plan` writes these).
+pub fn design_row(study: &Study, case: &Case) -> Row {
+    let study = case.study.as_deref().unwrap_or(study);
     let mut r = Row::new();
-    r.set("candidate_id", o.case.candidate_id).set("label", o.case.label.as_str()).set("speed_rpm", o.case.speed_rpm);
-    let d = &o.case.design;
+    r.set("candidate_id", case.candidate_id).set("label", case.label.as_str()).set("speed_rpm", case.speed_rpm);
+    let d = &case.design;
     r.set("layout", d.layout.as_str()).set("rule", d.rule.as_str()).set("injection", d.injection.as_str());
     r.set("orifice_angles_deg", d.rows.iter().map(|(a, _)| format!("{a}")).collect::<Vec<_>>().join(";"));
     if let Some(h) = &study.hybrid {
         r.set("land_ratio", h.land_ratio).set("orifice_diameter_mm", h.orifice_diameter_m * 1e3);
     }
     r.set("p_inj_high_mpa", d.p_high_mpa).set("p_inj_low_mpa", d.p_low_mpa);
+    r.set("machine_key", case.machine_key.as_str());
+    for (k, v) in &case.params {
+        r.set(k, v.clone());
+    }
+    r
+}
+
+/// Summary row of a case (thesis crank angle θc in the angle columns).
+pub fn summary_row(study: &Study, o: &CaseOutcome) -> Row {
+    let mut r = design_row(study, &o.case);
+    let study = o.case.study.as_deref().unwrap_or(study);
     let cycle = study.cylinder_pressure(o.case.speed_rpm).cycle_deg();
     let off = study.theta_c_offset_deg();
     match &o.result {
@@ -280,6 +361,7 @@ pub fn summary_row(study: &Study, o: &CaseOutcome) -> Row {
 /// Timeseries rows of a case's final cycle.
 pub fn timeseries_rows(study: &Study, o: &CaseOutcome) -> Vec<Row> {
     let Ok(c) = &o.result else { return vec![] };
+    let study = o.case.study.as_deref().unwrap_or(study);
     let cycle = study.cylinder_pressure(o.case.speed_rpm).cycle_deg();
     let off = study.theta_c_offset_deg();
     c.samples
@@ -359,23 +441,29 @@ pub fn write_results(study: &Study, outcomes: &[CaseOutcome], out: &Path) -> Res
 
 fn f64_of(r: &Row, k: &str) -> f64 {
     match r.get(k) {
-        Some(crate::results::Value::F64(v)) => *v,
-        Some(crate::results::Value::I64(v)) => *v as f64,
+        Some(Value::F64(v)) => *v,
+        Some(Value::I64(v)) => *v as f64,
         _ => f64::NAN,
     }
 }
 
 /// Power saving versus the conventional bearing of the same machine and speed (thesis
-/// W_diff, Fig. 6.37): `power_saving_w = W_vf,CHL − W_vf − W_inj`.
+/// W_diff, Fig. 6.37): `power_saving_w = W_vf,CHL − W_vf − W_inj`. The baseline of a row is
+/// the `conventional` row with the same `machine_key` (absent: "") and `speed_rpm`.
 pub fn add_power_saving(rows: &mut [Row]) {
-    let base: Vec<(f64, f64, f64)> = rows
+    let key = |r: &Row| match r.get("machine_key") {
+        Some(Value::Str(s)) => s.clone(),
+        _ => String::new(),
+    };
+    let base: Vec<(String, f64, f64, f64)> = rows
         .iter()
-        .filter(|r| r.get("layout") == Some(&crate::results::Value::Str("conventional".into())))
-        .map(|r| (f64_of(r, "speed_rpm"), f64_of(r, "friction_power_w"), f64_of(r, "h_min_um")))
+        .filter(|r| r.get("layout") == Some(&Value::Str("conventional".into())))
+        .map(|r| (key(r), f64_of(r, "speed_rpm"), f64_of(r, "friction_power_w"), f64_of(r, "h_min_um")))
         .collect();
     for r in rows.iter_mut() {
         let speed = f64_of(r, "speed_rpm");
-        let (w0, h0) = base.iter().find(|b| b.0 == speed).map(|b| (b.1, b.2)).unwrap_or((f64::NAN, f64::NAN));
+        let k = key(r);
+        let (w0, h0) = base.iter().find(|b| b.0 == k && b.1 == speed).map(|b| (b.2, b.3)).unwrap_or((f64::NAN, f64::NAN));
         let w = f64_of(r, "friction_power_w");
         let wi = f64_of(r, "injection_power_w");
         let h = f64_of(r, "h_min_um");

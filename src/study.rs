@@ -45,6 +45,9 @@ pub enum StudyError {
     Range { file: String, line: usize, field: String, value: String, allowed: String },
     #[error("{file}: {0}", file = .1)]
     Io(std::io::Error, String),
+    /// A `[sweep]` problem that is not a value range (unknown parameter, bad constraint…).
+    #[error("{file}:{line}: {field}: {message}")]
+    Sweep { file: String, line: usize, field: String, message: String },
 }
 
 /// A scalar or a list (each element is one case).
@@ -347,6 +350,12 @@ pub struct Study {
     /// Hybrid designs; absent: the conventional bearing only.
     #[serde(default)]
     pub hybrid: Option<HybridSection>,
+    /// A design space: swept parameters, sampler, constraints (see `design`).
+    #[serde(default)]
+    pub sweep: Option<crate::design::SweepSection>,
+    /// The resolved sweep (candidate studies), computed when the file is read.
+    #[serde(skip)]
+    pub design: Option<std::sync::Arc<crate::design::ResolvedDesign>>,
     /// Where the study came from and its text (for result metadata).
     #[serde(skip)]
     pub source: Option<(PathBuf, String)>,
@@ -377,10 +386,17 @@ impl Study {
     pub fn from_str_named(text: &str, file: &str) -> Result<Study, StudyError> {
         let study: Study = toml::from_str(text).map_err(|e| StudyError::Parse { file: file.to_string(), message: e.to_string() })?;
         study.validate(text, file)?;
-        Ok(Study { source: Some((PathBuf::from(file), text.to_string())), ..study })
+        let mut study = Study { source: Some((PathBuf::from(file), text.to_string())), ..study };
+        if study.sweep.is_some() {
+            // Every candidate is parsed and validated now, so a bad swept value fails at
+            // `validate`/`plan` time like a bad hand-written one.
+            study.design = Some(std::sync::Arc::new(crate::design::resolve(&study, text, file)?));
+        }
+        Ok(study)
     }
 
-    fn validate(&self, text: &str, file: &str) -> Result<(), StudyError> {
+    /// Checks ranges; `text` locates the line of a bad field.
+    pub(crate) fn validate(&self, text: &str, file: &str) -> Result<(), StudyError> {
         let range = |field: &str, value: String, allowed: &str| StudyError::Range {
             file: file.to_string(),
             line: line_of(text, field),
@@ -516,13 +532,13 @@ impl Study {
 
     /// A stable hash of the study text (FNV-1a, hex), for result metadata and resumes.
     pub fn hash(&self) -> String {
-        let text = self.source.as_ref().map(|s| s.1.as_str()).unwrap_or("");
-        let mut h: u64 = 0xcbf29ce484222325;
-        for b in text.bytes() {
-            h ^= b as u64;
-            h = h.wrapping_mul(0x100000001b3);
-        }
-        format!("{h:016x}")
+        crate::design::fnv_hex(self.source.as_ref().map(|s| s.1.as_str()).unwrap_or(""))
+    }
+
+    /// Key of the machine this study runs (see `design::machine_key`): the hash of its file
+    /// without the hybrid design, names, output options, sweep and speed; "" without a source.
+    pub fn machine_key(&self) -> String {
+        self.source.as_ref().and_then(|s| toml::from_str::<toml::Table>(&s.1).ok()).map(|t| crate::design::machine_key(&t)).unwrap_or_default()
     }
 }
 

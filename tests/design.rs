@@ -1,0 +1,367 @@
+//! Design spaces (`[sweep]`): samplers, constraints, errors, `oilfilm plan`, baselines per
+//! machine. No cycles run here: everything is resolved and tabulated only.
+use oilfilm::design::{latin_hypercube, sobol, sobol_raw, Constraint, Level};
+use oilfilm::results::{Row, Value};
+use oilfilm::runner::{add_power_saving, cases, design_row};
+use oilfilm::study::Study;
+use polars::prelude::*;
+use std::process::Command;
+
+fn bundled(f: &str) -> Study {
+    let p = format!("{}/studies/{f}.toml", env!("CARGO_MANIFEST_DIR"));
+    Study::from_file(std::path::Path::new(&p)).unwrap_or_else(|e| panic!("{f}: {e}"))
+}
+
+/// The case list of a study without `[sweep]` as `runner::cases` built it before design
+/// spaces existed (speeds × designs, conventional first; the same label format), written
+/// out independently: a sweep-free study must keep exactly these candidates.
+fn cases_before_sweeps(study: &Study) -> Vec<(usize, String, f64, oilfilm::study::Design)> {
+    let mut out = vec![];
+    for speed_rpm in study.machine.speed_rpm.values() {
+        for d in &study.designs() {
+            let label = if study.hybrid.is_some() {
+                let p = if d.rows.is_empty() {
+                    String::new()
+                } else if d.p_low_mpa > 0.0 && d.p_low_mpa != d.p_high_mpa {
+                    format!(" {}/{} MPa", d.p_high_mpa, d.p_low_mpa)
+                } else {
+                    format!(" {} MPa", d.p_high_mpa)
+                };
+                let inj = if d.injection == "prescribed" || d.injection == "none" { String::new() } else { format!(" {}", d.injection) };
+                format!("{} {}{p}{inj} {} rpm", d.layout, d.rule, speed_rpm)
+            } else {
+                format!("{} {} rpm", study.study.name, speed_rpm)
+            };
+            out.push((out.len(), label, speed_rpm, d.clone()));
+        }
+    }
+    out
+}
+
+#[test]
+fn bundled_studies_keep_their_cases() {
+    for (f, n) in [("hrc_chl", 1), ("hrc_hybrid", 6), ("ice_chl", 3), ("ice_hybrid_rules", 129), ("ice_injector", 5)] {
+        let s = bundled(f);
+        let cs = cases(&s);
+        let want = cases_before_sweeps(&s);
+        assert_eq!(cs.len(), n, "{f}");
+        assert_eq!(want.len(), n, "{f}");
+        let key = s.machine_key();
+        for (c, w) in cs.iter().zip(&want) {
+            assert_eq!((c.candidate_id, &c.label, c.speed_rpm, &c.design), (w.0, &w.1, w.2, &w.3), "{f}");
+            assert!(c.study.is_none() && c.params.is_empty() && c.machine_key == key, "{f}: a study without [sweep] has one machine and no candidate studies");
+        }
+    }
+    // Two spot checks of the labels themselves.
+    let cs = cases(&bundled("ice_hybrid_rules"));
+    assert_eq!((cs[0].label.as_str(), cs[1].label.as_str()), ("conventional none 3000 rpm", "a R1 6/5 MPa 3000 rpm"));
+}
+
+#[test]
+fn latin_hypercube_has_one_point_per_stratum_and_follows_its_seed() {
+    let (n, d) = (97, 6);
+    let u = latin_hypercube(n, d, 42);
+    assert_eq!(u.len(), n);
+    for k in 0..d {
+        let mut strata: Vec<usize> = u.iter().map(|p| (p[k] * n as f64) as usize).collect();
+        strata.sort();
+        assert_eq!(strata, (0..n).collect::<Vec<_>>(), "dimension {k}");
+        assert!(u.iter().all(|p| (0.0..1.0).contains(&p[k])));
+    }
+    assert_eq!(u, latin_hypercube(n, d, 42), "same seed, same design");
+    assert_ne!(u, latin_hypercube(n, d, 43), "another seed, another design");
+}
+
+/// Joe & Kuo's published first points of dimensions 1 and 2 (sobol.cc, Gray-code order).
+#[test]
+fn sobol_raw_points_match_joe_kuo() {
+    let p = sobol_raw(8, 2);
+    let want = [[0.0, 0.0], [0.5, 0.5], [0.75, 0.25], [0.25, 0.75], [0.375, 0.375], [0.875, 0.875], [0.625, 0.125], [0.125, 0.625]];
+    for (a, b) in p.iter().zip(want) {
+        assert_eq!(a.as_slice(), b.as_slice());
+    }
+}
+
+#[test]
+fn sobol_first_2k_points_stratify_under_any_seed() {
+    for seed in [0u64, 1, 12345] {
+        let m = 8;
+        let n = 1 << m;
+        let u = sobol(n, oilfilm::design::SOBOL_MAX_DIMS, seed);
+        // Every dimension alone: one point per interval of width 2^-k, for every k ≤ m.
+        for d in 0..oilfilm::design::SOBOL_MAX_DIMS {
+            for k in 1..=m {
+                let mut s: Vec<usize> = u[..1 << k].iter().map(|p| (p[d] * (1u64 << k) as f64) as usize).collect();
+                s.sort();
+                assert_eq!(s, (0..1usize << k).collect::<Vec<_>>(), "seed {seed}, dim {d}, 2^{k} points");
+            }
+        }
+        // Dimensions 1 and 2 form a (0, m, 2)-net: every box 2^-a × 2^-(m-a) holds one point.
+        for a in 0..=m {
+            let mut count = vec![0; n];
+            for p in &u {
+                let i = (p[0] * (1u64 << a) as f64) as usize;
+                let j = (p[1] * (1u64 << (m - a)) as f64) as usize;
+                count[(i << (m - a)) | j] += 1;
+            }
+            assert!(count.iter().all(|&c| c == 1), "seed {seed}: box 2^-{a} × 2^-{}", m - a);
+        }
+    }
+    assert_eq!(sobol(64, 5, 9), sobol(64, 5, 9));
+    assert_ne!(sobol(64, 5, 9), sobol(64, 5, 10));
+}
+
+#[test]
+fn constraints_compare_arithmetic_and_skip_absent_rows() {
+    let names = vec!["a1".to_string(), "a2".to_string(), "rule".to_string()];
+    let c = Constraint::parse("a2 >= a1 + 30 and (rule == \"R1\" or rule != 'R2')", &names).unwrap();
+    assert!(c.holds(&[Level::Int(150), Level::Int(180), Level::Str("R1".into())]).unwrap());
+    assert!(!c.holds(&[Level::Int(150), Level::Int(165), Level::Str("R1".into())]).unwrap());
+    assert!(!c.holds(&[Level::Int(150), Level::Int(200), Level::Str("R2".into())]).unwrap());
+    // An absent second row satisfies the ordering; `== none` tests absence.
+    assert!(c.holds(&[Level::Int(150), Level::None, Level::Str("R4".into())]).unwrap());
+    let n = Constraint::parse("not a2 == none", &names).unwrap();
+    assert!(!n.holds(&[Level::Int(150), Level::None, Level::Str("R4".into())]).unwrap());
+    let m = Constraint::parse("-a1 * 2 / 4 < -74.9", &names).unwrap();
+    assert!(m.holds(&[Level::Num(150.0), Level::None, Level::Str("R4".into())]).unwrap());
+    for (bad, msg) in [("a3 > 1", "unknown parameter 'a3'"), ("a1 >", "expected a value"), ("a1 + 1", "expected a comparison"), ("a1 > 1)", "unexpected text"), ("a1 ? 2", "unexpected '?'")] {
+        let e = Constraint::parse(bad, &names).unwrap_err();
+        assert!(e.contains(msg), "{bad}: {e}");
+    }
+}
+
+const BASE: &str = r#"[study]
+name = "sw"
+[machine]
+preset = "engine"
+speed_rpm = 3000
+[bearing]
+radius_m = 0.030
+width_m = 0.045
+clearance_m = 30e-6
+viscosity_pa_s = 0.005
+[film]
+grid = "36x9"
+[integration]
+steps_per_cycle = 72
+[hybrid]
+land_ratio = 0.2
+orifice_diameter_m = 3e-3
+orifice_length_m = 25e-3
+"#;
+
+fn study(sweep: &str) -> Result<Study, String> {
+    Study::from_str_named(&format!("{BASE}{sweep}"), "sw.toml").map_err(|e| e.to_string())
+}
+
+fn line_of(text: &str, needle: &str) -> usize {
+    text.lines().position(|l| l.contains(needle)).unwrap() + 1
+}
+
+#[test]
+fn factorial_with_constraints_counts_what_it_drops() {
+    let sw = r#"[sweep]
+constraints = ["orifice_angle_2_deg >= orifice_angle_1_deg + 30"]
+[sweep.parameters]
+orifice_angle_1_deg = { min = 180, max = 240, steps = 3 }
+orifice_angle_2_deg = ["none", 210, 240, 270]
+rule = ["R1", "R4"]
+p_high_mpa = [10]
+p_low_mpa = [5]
+"#;
+    let s = study(sw).unwrap();
+    let d = s.design.as_ref().unwrap();
+    // 3 × 4 points per rule: rows (180, none|210|240|270), (210, none|240|270), (240, none|270).
+    assert_eq!((d.points, d.candidates.len(), d.dropped), (24, 18, 6));
+    assert_eq!(d.count_line(), "18 candidates (6 dropped by constraints)");
+    let cs = cases(&s);
+    assert_eq!(cs.len(), 19, "one baseline + 18 candidates");
+    assert_eq!(cs[0].design.layout, "conventional");
+    // First parameter slowest, last fastest; the layout name lists the rows.
+    let layouts: Vec<&str> = cs[1..].iter().map(|c| c.design.layout.as_str()).collect();
+    assert_eq!(&layouts[..4], ["180", "180", "180+210", "180+210"]);
+    assert_eq!((cs[1].design.rule.as_str(), cs[2].design.rule.as_str()), ("R1", "R4"));
+    assert!(cs[1..].iter().all(|c| c.design.rows.iter().all(|r| (180.0..=270.0).contains(&r.0)) && c.design.p_high_mpa == 10.0));
+    assert!(cs[1..].iter().all(|c| c.design.rows.windows(2).all(|w| w[1].0 >= w[0].0 + 30.0)));
+    // Every parameter is its own column, unit in the name; absent row → NaN.
+    let r = design_row(&s, &cs[1]);
+    assert_eq!(r.get("orifice_angle_1_deg"), Some(&Value::F64(180.0)));
+    assert!(matches!(r.get("orifice_angle_2_deg"), Some(Value::F64(v)) if v.is_nan()));
+    assert_eq!(r.get("rule"), Some(&Value::Str("R1".into())));
+    assert_eq!(r.get("p_low_mpa"), Some(&Value::F64(5.0)));
+}
+
+#[test]
+fn zipped_pairs_vary_together_and_crossed_pairs_are_constrained() {
+    let zipped = study("[sweep]\nzip = [[\"p_high_mpa\", \"p_low_mpa\"]]\n[sweep.parameters]\nrule = [\"R1\"]\np_high_mpa = [6, 10]\np_low_mpa = [3, 5]\n").unwrap();
+    let pairs: Vec<(f64, f64)> = cases(&zipped)[1..].iter().map(|c| (c.design.p_high_mpa, c.design.p_low_mpa)).collect();
+    assert_eq!(pairs, [(6.0, 3.0), (10.0, 5.0)]);
+    let crossed = study("[sweep]\nconstraints = [\"p_high_mpa > p_low_mpa\"]\n[sweep.parameters]\nrule = [\"R1\"]\np_high_mpa = [4, 10]\np_low_mpa = [3, 5]\n").unwrap();
+    let pairs: Vec<(f64, f64)> = cases(&crossed)[1..].iter().map(|c| (c.design.p_high_mpa, c.design.p_low_mpa)).collect();
+    assert_eq!(pairs, [(4.0, 3.0), (10.0, 3.0), (10.0, 5.0)]);
+    assert_eq!(crossed.design.as_ref().unwrap().dropped, 1);
+    let e = study("[sweep]\nzip = [[\"p_high_mpa\", \"p_low_mpa\"]]\n[sweep.parameters]\nrule = [\"R1\"]\np_high_mpa = [6, 10]\np_low_mpa = [3]\n").unwrap_err();
+    assert!(e.contains("sweep.zip[0]") && e.contains("1 levels of p_low_mpa"), "{e}");
+}
+
+#[test]
+fn any_setting_path_is_sweepable_and_lands_in_the_candidate_study() {
+    let s = study("[sweep]\n[sweep.parameters]\n\"film.grid\" = [\"36x9\", \"40x9\"]\n\"integration.steps_per_cycle\" = { min = 72, max = 144, steps = 2 }\naspect_ratio = [0.5]\nspeed_rpm = [2400]\n").unwrap();
+    let cs = cases(&s);
+    // Four machines (grid × steps), each with its baseline, and no hybrid candidate since
+    // the [hybrid] section has no layouts.
+    assert_eq!(cs.len(), 4);
+    let c = cs[3].study.as_ref().unwrap();
+    assert_eq!((c.film.grid.as_str(), c.integration.steps_per_cycle, c.machine.speed_rpm.values()), ("40x9", 144, vec![2400.0]));
+    assert!((c.bearing.width_m - 0.030).abs() < 1e-15, "aspect ratio 0.5 of r = 30 mm");
+    let keys: std::collections::HashSet<&str> = cs.iter().map(|c| c.machine_key.as_str()).collect();
+    assert_eq!(keys.len(), 4);
+    let r = design_row(&s, &cs[3]);
+    assert_eq!((r.get("grid"), r.get("steps_per_cycle"), r.get("aspect_ratio")), (Some(&Value::Str("40x9".into())), Some(&Value::F64(144.0)), Some(&Value::F64(0.5))));
+}
+
+#[test]
+fn one_baseline_per_machine_and_power_saving_uses_its_own() {
+    let s = study("[sweep]\n[sweep.parameters]\n\"bearing.clearance_m\" = [25e-6, 35e-6]\norifice_angle_1_deg = [180, 225]\nrule = [\"R2\"]\np_high_mpa = [8]\n").unwrap();
+    let cs = cases(&s);
+    assert_eq!(cs.len(), 2 + 4);
+    let base: Vec<_> = cs.iter().filter(|c| c.design.rows.is_empty()).collect();
+    assert_eq!(base.len(), 2, "two clearances, two machines, two baselines");
+    assert_ne!(base[0].machine_key, base[1].machine_key);
+    for c in &cs[2..] {
+        let b = base.iter().find(|b| b.machine_key == c.machine_key).unwrap();
+        assert_eq!(b.study.as_ref().unwrap().bearing.clearance_m, c.study.as_ref().unwrap().bearing.clearance_m);
+    }
+    // Baseline friction 100 W / 200 W by clearance; every candidate 90 W + 1 W injection:
+    // savings 9 W against its own machine's baseline, 109 W against the other.
+    let mut rows: Vec<Row> = cs
+        .iter()
+        .map(|c| {
+            let mut r = design_row(&s, c);
+            let small = c.study.as_ref().unwrap().bearing.clearance_m < 30e-6;
+            let w = if c.design.rows.is_empty() { if small { 100.0 } else { 200.0 } } else if small { 90.0 } else { 190.0 };
+            r.set("friction_power_w", w).set("injection_power_w", if c.design.rows.is_empty() { 0.0 } else { 1.0 }).set("h_min_um", 5.0);
+            r
+        })
+        .collect();
+    add_power_saving(&mut rows);
+    for r in &rows {
+        let Some(Value::F64(ps)) = r.get("power_saving_w") else { panic!() };
+        let conv = r.get("layout") == Some(&Value::Str("conventional".into()));
+        assert_eq!(*ps, if conv { 0.0 } else { 9.0 }, "{:?}", r.get("label"));
+    }
+    // The baseline row carries the machine parameter and blanks for the design ones.
+    let r = design_row(&s, base[1]);
+    assert_eq!(r.get("clearance_m"), Some(&Value::F64(35e-6)));
+    assert!(matches!(r.get("orifice_angle_1_deg"), Some(Value::F64(v)) if v.is_nan()));
+}
+
+#[test]
+fn lhs_and_sobol_designs_are_seeded_and_map_categories() {
+    for sampler in ["lhs", "sobol"] {
+        let sw = |seed: u64| format!("[sweep]\nsampler = \"{sampler}\"\nsamples = 64\nseed = {seed}\nconstraints = [\"p_high_mpa > p_low_mpa\"]\n[sweep.parameters]\n\"bearing.clearance_m\" = {{ min = 20e-6, max = 40e-6 }}\nrule = [\"R1\", \"R2\", \"R4\"]\np_high_mpa = {{ min = 6, max = 12 }}\np_low_mpa = [0, 5]\norifice_angle_1_deg = {{ min = 150, max = 270, step = 15 }}\n");
+        let a = study(&sw(1)).unwrap();
+        let b = study(&sw(1)).unwrap();
+        let c = study(&sw(2)).unwrap();
+        let vals = |s: &Study| s.design.as_ref().unwrap().candidates.iter().map(|c| c.values.clone()).collect::<Vec<_>>();
+        assert_eq!(vals(&a), vals(&b), "{sampler}: same seed, same design");
+        assert_ne!(vals(&a), vals(&c), "{sampler}: another seed, another design");
+        let d = a.design.as_ref().unwrap();
+        assert_eq!(d.points, 64);
+        let rules: std::collections::HashSet<String> = d.candidates.iter().map(|c| format!("{:?}", c.values[1])).collect();
+        assert_eq!(rules.len(), 3, "{sampler}: every category drawn");
+        for c in &d.candidates {
+            let Level::Num(cl) = c.values[0] else { panic!("continuous clearance") };
+            assert!((20e-6..=40e-6).contains(&cl));
+            assert_eq!(c.study.bearing.clearance_m, cl);
+        }
+        // One baseline per distinct clearance (machine): every candidate its own.
+        let cs = cases(&a);
+        assert_eq!(cs.iter().filter(|c| c.design.rows.is_empty()).count(), d.candidates.len());
+    }
+}
+
+#[test]
+fn sweep_errors_name_file_line_field_value_and_range() {
+    let text = |sw: &str| format!("{BASE}{sw}");
+    // Unknown settings path.
+    let sw = "[sweep]\n[sweep.parameters]\n\"bearing.clearnce_m\" = [1e-5]\n";
+    let e = study(sw).unwrap_err();
+    let l = line_of(&text(sw), "clearnce_m");
+    assert!(e.starts_with(&format!("sw.toml:{l}: sweep.parameters.bearing.clearnce_m: bearing.clearnce_m = 0.00001: unknown field `clearnce_m`")), "{e}");
+    let e = study("[sweep]\n[sweep.parameters]\nclearence = [1e-5]\n").unwrap_err();
+    assert!(e.contains("unknown sweep parameter 'clearence'"), "{e}");
+    // Swept value out of range: the sweep line, parameter, value and the allowed range.
+    let sw = "[sweep]\n[sweep.parameters]\n\"bearing.clearance_m\" = { values = [30e-6, 0.5] }\n";
+    let e = study(sw).unwrap_err();
+    let l = line_of(&text(sw), "\"bearing.clearance_m\"");
+    assert!(e.starts_with(&format!("sw.toml:{l}: sweep.parameters.bearing.clearance_m = 0.5 is out of range: 0 < clearance_m < 0.05·radius_m")), "{e}");
+    let sw = "[sweep]\n[sweep.parameters]\norifice_angle_1_deg = [180, 400]\nrule = [\"R2\"]\np_high_mpa = [8]\n";
+    let e = study(sw).unwrap_err();
+    assert!(e.starts_with(&format!("sw.toml:{}: sweep.parameters.orifice_angle_1_deg = 400 is out of range: 0 ≤ angle < 360", line_of(&text(sw), "orifice_angle_1_deg"))), "{e}");
+    let sw = "[sweep]\n[sweep.parameters]\nland_ratio = [0.2, 0.6]\n";
+    let e = study(sw).unwrap_err();
+    assert!(e.contains("sweep.parameters.land_ratio = 0.6 is out of range: 0 < land_ratio < 0.5"), "{e}");
+    // Bad constraint: named with its index and text.
+    let sw = "[sweep]\nconstraints = [\"p_hgh_mpa > 3\"]\n[sweep.parameters]\nrule = [\"R2\"]\np_high_mpa = [8]\n";
+    let e = study(sw).unwrap_err();
+    assert!(e.starts_with(&format!("sw.toml:{}: sweep.constraints[0] = \"p_hgh_mpa > 3\": unknown parameter 'p_hgh_mpa'", line_of(&text(sw), "p_hgh_mpa"))), "{e}");
+    // Sampler misuse.
+    assert!(study("[sweep]\n[sweep.parameters]\nland_ratio = { min = 0.1, max = 0.3 }\n").unwrap_err().contains("factorial sweep needs discrete levels"));
+    assert!(study("[sweep]\nsampler = \"lhs\"\n[sweep.parameters]\nland_ratio = { min = 0.1, max = 0.3 }\n").unwrap_err().contains("needs samples = N"));
+    assert!(study("[sweep]\n[sweep.parameters]\np_high_mpa = [8]\n").unwrap_err().contains("without rule"));
+}
+
+#[test]
+fn design_space_study_plans_over_2000_candidates() {
+    let s = bundled("ice_design_space");
+    let d = s.design.as_ref().unwrap();
+    assert!(d.candidates.len() >= 2000, "{}", d.count_line());
+    assert_eq!(d.count_line(), "2220 candidates (3180 dropped by constraints)");
+    let cs = cases(&s);
+    assert_eq!(cs.iter().filter(|c| c.design.rows.is_empty()).count(), 1, "one machine, one speed: one baseline");
+    let rows: std::collections::HashSet<usize> = cs.iter().map(|c| c.design.rows.len()).collect();
+    assert_eq!(rows, [0, 1, 2].into_iter().collect());
+    let rules: std::collections::HashSet<&str> = cs[1..].iter().map(|c| c.design.rule.as_str()).collect();
+    assert_eq!(rules, ["R1", "R2", "R4"].into_iter().collect());
+    assert!(cs[1..].iter().all(|c| c.design.rows.iter().all(|r| (150.0..=270.0).contains(&r.0))));
+    let lands: std::collections::HashSet<u64> = cs[1..].iter().map(|c| c.study.as_ref().unwrap().hybrid.as_ref().unwrap().land_ratio.to_bits()).collect();
+    assert_eq!(lands.len(), 4);
+    // Same cost per candidate as ice_hybrid_rules: same grid and steps.
+    let r = bundled("ice_hybrid_rules");
+    let c = cs[1].study.as_ref().unwrap();
+    assert_eq!((c.film.grid.as_str(), c.integration.steps_per_cycle), (r.film.grid.as_str(), r.integration.steps_per_cycle));
+}
+
+#[test]
+fn plan_prints_counts_and_writes_the_resolved_design() {
+    let dir = std::env::temp_dir().join(format!("oilfilm-plan-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("p.toml");
+    let sw = "[sweep]\nsampler = \"sobol\"\nsamples = 16\nseed = 5\nconstraints = [\"orifice_angle_1_deg < 250\"]\n[sweep.parameters]\norifice_angle_1_deg = { min = 150, max = 270 }\nrule = [\"R1\", \"R4\"]\np_high_mpa = [10]\np_low_mpa = [5]\n";
+    std::fs::write(&f, format!("{BASE}{sw}")).unwrap();
+    let out = dir.join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["plan", f.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = Study::from_file(&f).unwrap();
+    let d = s.design.as_ref().unwrap();
+    assert!(d.dropped > 0 && d.dropped < 16, "{}", d.count_line());
+    assert!(stdout.contains(&format!("{} candidates ({} dropped by constraints), 1 conventional baseline: {} cases", d.candidates.len(), d.dropped, d.candidates.len() + 1)), "{stdout}");
+    assert!(stdout.contains(&format!("study hash {}, seed 5", s.hash())), "{stdout}");
+    let path = out.join("design.parquet");
+    let mut r = ParquetReader::new(std::fs::File::open(&path).unwrap());
+    let md: Vec<(String, String)> = r.get_metadata().unwrap().key_value_metadata().iter().flatten().map(|kv| (kv.key.clone(), kv.value.clone().unwrap_or_default())).collect();
+    let get = |k: &str| md.iter().find(|m| m.0 == k).map(|m| m.1.clone()).unwrap_or_default();
+    assert_eq!((get("study_hash"), get("seed"), get("sampler"), get("dropped")), (s.hash(), "5".to_string(), "sobol".to_string(), d.dropped.to_string()));
+    let df = ParquetReader::new(std::fs::File::open(&path).unwrap()).finish().unwrap();
+    assert_eq!(df.height(), d.candidates.len() + 1);
+    let a: Vec<f64> = df.column("orifice_angle_1_deg").unwrap().f64().unwrap().iter().skip(1).map(|v| v.unwrap()).collect();
+    assert!(a.iter().all(|v| (150.0..250.0).contains(v)), "{a:?}");
+    for c in ["candidate_id", "label", "kind", "machine_key", "rule", "p_high_mpa", "p_low_mpa", "speed_rpm", "layout"] {
+        assert!(df.column(c).is_ok(), "design.parquet lacks {c}");
+    }
+    // validate prints the counts too.
+    let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["validate", f.to_str().unwrap()]).output().unwrap();
+    assert!(String::from_utf8_lossy(&o.stdout).contains(&format!("{} candidates ({} dropped by constraints), 1 conventional baseline(s)", d.candidates.len(), d.dropped)));
+}
