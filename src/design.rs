@@ -90,7 +90,7 @@ pub struct SweepSection {
     /// reproducible; 0 just names "not chosen").
     #[serde(default)]
     pub seed: u64,
-    /// Parameter → levels, in file order.
+    /// Parameter → levels (resolved in the order of the file).
     pub parameters: toml::Table,
     #[serde(default)]
     pub zip: Vec<Vec<String>>,
@@ -229,18 +229,34 @@ const ALIASES: [(&str, &str); 8] = [
     ("orifice_length_m", "hybrid.orifice_length_m"),
 ];
 
-/// Line (1-based) of `needle` at or after the first `[sweep` header (0 if absent).
+/// Line (1-based) of the first line at or after the first `[sweep` header that contains
+/// `needle` quoted or starts with `needle =` (the header's line if none does).
 fn sweep_line(text: &str, needle: &str) -> usize {
     let start = text.lines().position(|l| l.trim_start().starts_with("[sweep")).unwrap_or(0);
     text.lines()
         .enumerate()
         .skip(start)
-        .find(|(_, l)| {
-            let t = l.trim_start();
-            t.starts_with(&format!("\"{needle}\"")) || t.starts_with(&format!("'{needle}'")) || (t.starts_with(needle) && t[needle.len()..].trim_start().starts_with('=')) || t.contains(&format!("\"{needle}\""))
-        })
+        .find(|(_, l)| is_key_line(l, needle) || l.contains(&format!("\"{needle}\"")))
         .map(|(i, _)| i + 1)
         .unwrap_or(start + 1)
+}
+
+/// Line (1-based) where the parameter `key` is assigned in the sweep (0 if not found).
+fn param_line(text: &str, key: &str) -> usize {
+    let start = text.lines().position(|l| l.trim_start().starts_with("[sweep")).unwrap_or(0);
+    text.lines().enumerate().skip(start).find(|(_, l)| is_key_line(l, key)).map(|(i, _)| i + 1).unwrap_or(0)
+}
+
+fn is_key_line(l: &str, key: &str) -> bool {
+    let t = l.trim_start();
+    let rest = if let Some(r) = t.strip_prefix(&format!("\"{key}\"")).or_else(|| t.strip_prefix(&format!("'{key}'"))) {
+        r
+    } else if let Some(r) = t.strip_prefix(key) {
+        r
+    } else {
+        return false;
+    };
+    rest.trim_start().starts_with('=')
 }
 
 /// FNV-1a of a text, hex (the hash `Study::hash` uses).
@@ -733,7 +749,7 @@ impl Ctx<'_> {
 }
 
 fn parse_param(ctx: &Ctx, name: &str, spec: &toml::Value, sampler: Sampler) -> Result<Param, StudyError> {
-    let line = sweep_line(ctx.text, name);
+    let line = param_line(ctx.text, name);
     let field = format!("sweep.parameters.{name}");
     let target = if let Some(k) = name.strip_prefix("orifice_angle_").and_then(|r| r.strip_suffix("_deg")).and_then(|k| k.parse::<usize>().ok()) {
         if !(1..=9).contains(&k) {
@@ -1048,8 +1064,12 @@ pub fn resolve(base: &Study, text: &str, file: &str) -> Result<ResolvedDesign, S
     if sw.parameters.is_empty() {
         return Err(ctx.err(sweep_line(text, "parameters"), "sweep.parameters", "no parameters: add e.g. \"bearing.clearance_m\" = { values = [20e-6, 30e-6] }".into()));
     }
+    // File order (the table's own order is alphabetical): the factorial's first parameter
+    // varies slowest, and each parameter's dimension under lhs/sobol follows the file.
+    let mut named: Vec<(&String, &toml::Value)> = sw.parameters.iter().collect();
+    named.sort_by_key(|(name, _)| param_line(text, name));
     let mut params = vec![];
-    for (name, spec) in &sw.parameters {
+    for (name, spec) in named {
         params.push(parse_param(&ctx, name, spec, sw.sampler)?);
     }
     // Columns: last path segment unless two parameters share it.
