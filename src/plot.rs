@@ -46,6 +46,8 @@ pub enum PlotError {
     UnknownCandidate { id: i64, table: String, available: String },
     #[error("candidate {id} ({label}) failed, so it has no time series to plot: {error}")]
     CandidateFailed { id: i64, label: String, error: String },
+    #[error("plot 'injector': candidate(s) {candidates} ran without an injector model (prescribed injection pressures or no orifice rows), so their needle and piezo columns are empty; candidates with injector signals: {with_signals}")]
+    NoInjectorSignals { candidates: String, with_signals: String },
     #[error("{0}")]
     BadRequest(String),
     #[error("{table}: column {column}: {message}")]
@@ -703,6 +705,78 @@ where
     Ok(())
 }
 
+/// A text label's box in pixels: top-left corner (`x`, `y`, y downwards), width, height.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LabelBox {
+    pub x: i32,
+    pub y: i32,
+    pub w: i32,
+    pub h: i32,
+}
+
+impl LabelBox {
+    /// Whether the two boxes share interior area (touching edges do not count).
+    pub fn intersects(&self, o: &LabelBox) -> bool {
+        self.x < o.x + o.w && o.x < self.x + self.w && self.y < o.y + o.h && o.y < self.y + self.h
+    }
+    /// Whether `self` lies wholly inside `o`.
+    pub fn inside(&self, o: &LabelBox) -> bool {
+        self.x >= o.x && self.y >= o.y && self.x + self.w <= o.x + o.w && self.y + self.h <= o.y + o.h
+    }
+}
+
+/// Greedy label placement (the usual first-fit scheme of point labelling): labels are
+/// taken in priority order (`anchors[0]` first) and each gets the first of eight candidate
+/// positions around its anchor — above right, above left, below right, below left, right,
+/// left, above, below, each `gap` px clear of the anchor — whose box lies inside `area` and
+/// intersects neither a label placed before nor an `obstacle` (markers, legend). A label
+/// with no free position is dropped, as is every label after `max` have been placed.
+/// Returns one entry per anchor; the placed boxes never intersect each other.
+pub fn place_labels(anchors: &[(i32, i32)], sizes: &[(i32, i32)], gap: i32, area: LabelBox, obstacles: &[LabelBox], max: usize) -> Vec<Option<LabelBox>> {
+    let mut placed: Vec<LabelBox> = vec![];
+    let mut out = vec![None; anchors.len()];
+    for (i, (&(ax, ay), &(w, h))) in anchors.iter().zip(sizes).enumerate() {
+        if placed.len() >= max {
+            break;
+        }
+        let tries = [
+            (ax + gap, ay - gap - h),
+            (ax - gap - w, ay - gap - h),
+            (ax + gap, ay + gap),
+            (ax - gap - w, ay + gap),
+            (ax + gap, ay - h / 2),
+            (ax - gap - w, ay - h / 2),
+            (ax - w / 2, ay - gap - h),
+            (ax - w / 2, ay + gap),
+        ];
+        let free = tries
+            .into_iter()
+            .map(|(x, y)| LabelBox { x, y, w, h })
+            .find(|b| b.inside(&area) && !placed.iter().chain(obstacles).any(|o| o.intersects(b)));
+        if let Some(b) = free {
+            placed.push(b);
+            out[i] = Some(b);
+        }
+    }
+    out
+}
+
+/// Order in which the points of a Pareto front get labels: the two ends (largest saving,
+/// thickest film) first, then the rest by saving, largest first — so that, when space runs
+/// out, the labels that survive span the front instead of crowding its best end.
+fn label_priority(front: &[usize], pts: &[(f64, f64)]) -> Vec<usize> {
+    let mut by_saving = front.to_vec();
+    by_saving.sort_by(|&a, &b| pts[b].1.total_cmp(&pts[a].1).then(pts[b].0.total_cmp(&pts[a].0)));
+    let mut out: Vec<usize> = vec![];
+    let thickest = front.iter().copied().max_by(|&a, &b| pts[a].0.total_cmp(&pts[b].0));
+    for i in by_saving.first().copied().into_iter().chain(thickest).chain(by_saving.iter().copied()) {
+        if !out.contains(&i) {
+            out.push(i);
+        }
+    }
+    out
+}
+
 /// Indices of the Pareto-optimal points (maximising both coordinates), sorted by the first.
 fn pareto_front(pts: &[(f64, f64)]) -> Vec<usize> {
     let mut idx: Vec<usize> = (0..pts.len()).filter(|&i| pts[i].0.is_finite() && pts[i].1.is_finite()).collect();
@@ -805,18 +879,34 @@ where
             .label("Pareto front")
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], red.stroke_width(lw + 1)));
         chart.draw_series(front.iter().map(|&i| Circle::new(all[i], rad + 1, red.filled()))).map_err(de)?;
-        // Label the best of the front by power saving.
-        let mut best = front.clone();
-        best.sort_by(|&a, &b| all[b].1.total_cmp(&all[a].1));
-        best.truncate(s.n_labelled);
+        // Labels: front points in priority order, placed greedily so that no two overlap
+        // and none covers a front marker; at most `n_labelled` (the rest: `oilfilm rank`).
+        let order = label_priority(&front, &all);
         let font = (FONT, sz.small).into_font().color(&BLACK);
-        let right = chart.plotting_area().get_pixel_range().0.end;
-        for &i in &best {
-            let text = s.points[i].label.clone();
-            let tw = (text.chars().count() as f64 * sz.small * 0.62) as i32;
-            let px = chart.backend_coord(&all[i]).0;
-            let dx = if px + rad + 4 + tw > right { -(rad + 4) - tw } else { rad + 4 };
-            chart.draw_series(std::iter::once(EmptyElement::at(all[i]) + Text::new(text, (dx, -(rad + 4) - sz.small as i32), font.clone()))).map_err(de)?;
+        let texts: Vec<String> = order.iter().map(|&i| s.points[i].label.clone()).collect();
+        let sizes: Vec<(i32, i32)> = texts
+            .iter()
+            .map(|t| {
+                let (w, h) = area.estimate_text_size(t, &font).unwrap_or(((t.chars().count() as f64 * sz.small * 0.62) as u32, sz.small as u32));
+                (w as i32 + 2, h as i32 + 2)
+            })
+            .collect();
+        let anchors: Vec<(i32, i32)> = order.iter().map(|&i| chart.backend_coord(&all[i])).collect();
+        let (xr, yr) = chart.plotting_area().get_pixel_range();
+        let plot_box = LabelBox { x: xr.start, y: yr.start, w: xr.end - xr.start, h: yr.end - yr.start };
+        let r = rad + 1;
+        let markers: Vec<LabelBox> = front.iter().map(|&i| chart.backend_coord(&all[i])).map(|(x, y)| LabelBox { x: x - r, y: y - r, w: 2 * r + 1, h: 2 * r + 1 }).collect();
+        // The legend sits in the lower left corner: keep labels out of its estimated box.
+        let legend_w = ["candidate", "Pareto front"].iter().map(|t| area.estimate_text_size(t, &TextStyle::from((FONT, sz.legend).into_font())).map(|s| s.0).unwrap_or(100) as i32).max().unwrap_or(100) + 50;
+        let legend_h = (2.0 * sz.legend * 1.6) as i32 + 20;
+        let legend = LabelBox { x: plot_box.x, y: plot_box.y + plot_box.h - legend_h, w: legend_w, h: legend_h };
+        let mut obstacles = markers;
+        obstacles.push(legend);
+        let boxes = place_labels(&anchors, &sizes, rad + 3, plot_box, &obstacles, s.n_labelled);
+        for ((&i, text), b) in order.iter().zip(texts).zip(boxes) {
+            let Some(b) = b else { continue };
+            let (ax, ay) = chart.backend_coord(&all[i]);
+            chart.draw_series(std::iter::once(EmptyElement::at(all[i]) + Text::new(text, (b.x - ax + 1, b.y - ay + 1), font.clone()))).map_err(de)?;
         }
         chart
             .configure_series_labels()
@@ -1055,6 +1145,32 @@ impl Results {
     fn timeseries_columns(&mut self) -> Result<Vec<String>, PlotError> {
         Ok(column_names(self.timeseries()?))
     }
+
+    /// The successful candidates whose time series carry injector signals (a needle lift
+    /// in some row), in summary order.
+    pub fn injector_candidates(&mut self) -> Result<Vec<Candidate>, PlotError> {
+        const T: &str = "timeseries.parquet";
+        let ic = injector_columns(&self.timeseries_columns()?)?;
+        let ts = self.timeseries()?;
+        let ids = f64_col(ts, T, "candidate_id")?;
+        let mut with = std::collections::BTreeSet::new();
+        for c in &ic.needle {
+            for (id, v) in ids.iter().zip(f64_col(ts, T, c)?) {
+                if v.is_finite() {
+                    with.insert(*id as i64);
+                }
+            }
+        }
+        Ok(self.candidates.iter().filter(|c| c.ok && with.contains(&c.id)).cloned().collect())
+    }
+
+    /// Orifice row angles of a candidate (summary column `orifice_angles_deg`); empty when
+    /// the run did not write it.
+    fn orifice_angles(&self, id: i64) -> Vec<f64> {
+        const T: &str = "summary.parquet";
+        let (Ok(ids), Ok(cells)) = (f64_col(&self.summary, T, "candidate_id"), str_col(&self.summary, T, "orifice_angles_deg")) else { return vec![] };
+        ids.iter().position(|&v| v as i64 == id).and_then(|i| parse_angles(&cells[i]).ok()).unwrap_or_default()
+    }
 }
 
 fn crank_panel(y_label: &str, cycle: f64, lines: Vec<Line>, include_zero: bool) -> Panel {
@@ -1065,6 +1181,38 @@ fn numbered(cols: &[String], prefix: &str) -> Vec<String> {
     let mut v: Vec<(usize, String)> = cols.iter().filter_map(|c| c.strip_prefix(prefix).and_then(|n| n.parse::<usize>().ok()).map(|n| (n, c.clone()))).collect();
     v.sort();
     v.into_iter().map(|(_, c)| c).collect()
+}
+
+/// The time-series columns of an `injector` plot, one per orifice row where the run wrote
+/// them per row (`needle_lift_um_<row>`, as the runner does), else the single column.
+struct InjectorColumns {
+    needle: Vec<String>,
+    piezo: Vec<String>,
+    p: Vec<String>,
+    q: Vec<String>,
+}
+
+fn injector_columns(all: &[String]) -> Result<InjectorColumns, PlotError> {
+    let per_row = |stem: &str| {
+        let v = numbered(all, &format!("{stem}_"));
+        if v.is_empty() && all.iter().any(|c| c == stem) { vec![stem.to_string()] } else { v }
+    };
+    let ic = InjectorColumns { needle: per_row("needle_lift_um"), piezo: per_row("piezo_disp_um"), p: numbered(all, "p_inj_mpa_"), q: numbered(all, "q_inj_lpm_") };
+    let mut missing = vec![];
+    for (v, name) in [(&ic.needle, "needle_lift_um"), (&ic.piezo, "piezo_disp_um"), (&ic.p, "p_inj_mpa_<row>")] {
+        if v.is_empty() {
+            missing.push(name);
+        }
+    }
+    if !missing.is_empty() {
+        return Err(PlotError::MissingColumns {
+            kind: "injector".into(),
+            table: "timeseries.parquet".into(),
+            missing: missing.join(", "),
+            hint: " (a run without an injector model has no needle or piezo signals: set [hybrid] injector)".into(),
+        });
+    }
+    Ok(ic)
 }
 
 /// The study's name as the run stored it, else the directory's name.
@@ -1130,33 +1278,41 @@ fn series_figure(res: &mut Results, kind: PlotKind, sel: &[Candidate]) -> Result
             panels
         }
         PlotKind::Injector => {
-            let all = res.timeseries_columns()?;
-            let p_cols = numbered(&all, "p_inj_mpa_");
-            let q_cols = numbered(&all, "q_inj_lpm_");
-            let mut missing: Vec<&str> = ["needle_lift_um", "piezo_disp_um"].into_iter().filter(|c| !all.iter().any(|a| a == c)).collect();
-            if p_cols.is_empty() {
-                missing.push("p_inj_mpa_<row>");
+            let ic = injector_columns(&res.timeseries_columns()?)?;
+            let mut cols: Vec<&str> = vec![];
+            for c in ic.needle.iter().chain(&ic.piezo).chain(&ic.p).chain(&ic.q) {
+                cols.push(c.as_str());
             }
-            if !missing.is_empty() {
-                return Err(PlotError::MissingColumns {
-                    kind: kind.name().into(),
-                    table: "timeseries.parquet".into(),
-                    missing: missing.join(", "),
-                    hint: " (a conventionally lubricated run has no injector)".into(),
+            let tr = res.traces(sel, kind, &cols)?;
+            // Candidates that ran without an injector model (prescribed pressures, or the
+            // conventional bearing) have empty injector columns; they still show their
+            // P_inj and Q_inj, for comparison with the coupled injector (Fig. 6.34).
+            let signals = |t: &Trace| ic.needle.iter().any(|c| t.col(c).iter().any(|v| v.is_finite()));
+            if !tr.iter().any(signals) {
+                let with: Vec<String> = res.injector_candidates()?.iter().map(|c| format!("{} ({})", c.id, c.label)).collect();
+                return Err(PlotError::NoInjectorSignals {
+                    candidates: tr.iter().map(|t| format!("{} ({})", t.cand.id, t.cand.label)).collect::<Vec<_>>().join(", "),
+                    with_signals: if with.is_empty() { "none".into() } else { with.join(", ") },
                 });
             }
-            let mut cols: Vec<&str> = vec!["needle_lift_um", "piezo_disp_um"];
-            cols.extend(p_cols.iter().map(|s| s.as_str()));
-            cols.extend(q_cols.iter().map(|s| s.as_str()));
-            let tr = res.traces(sel, kind, &cols)?;
-            let per = |col: &str| -> Vec<Line> { tr.iter().enumerate().map(|(i, t)| t.line(col, i, t.cand.label.clone(), 1.0)).collect() };
+            let angles: Vec<Vec<f64>> = tr.iter().map(|t| res.orifice_angles(t.cand.id)).collect();
+            // One series per orifice row; rows are told apart by colour for one candidate
+            // and by dashes (rows ≥ 1) under the candidate's colour for several.
             let rows = |cs: &[String]| -> Vec<Line> {
                 let mut v = vec![];
                 for (i, t) in tr.iter().enumerate() {
+                    let n = cs.iter().filter(|c| t.col(c).iter().any(|x| x.is_finite())).count();
                     for (r, c) in cs.iter().enumerate() {
-                        let label = match (multi, cs.len() > 1) {
-                            (true, true) => format!("{}, orifice row {r}", t.cand.label),
-                            (false, true) => format!("orifice row {r}"),
+                        if !t.col(c).iter().any(|x| x.is_finite()) {
+                            continue;
+                        }
+                        let row = match angles[i].get(r) {
+                            Some(a) => format!("row {r} (Θ = {a}°)"),
+                            None => format!("row {r}"),
+                        };
+                        let label = match (multi, n > 1) {
+                            (true, true) => format!("{}, {row}", t.cand.label),
+                            (false, true) => format!("orifice {row}"),
                             _ => t.cand.label.clone(),
                         };
                         let mut l = t.line(c, if multi { i } else { r }, label, 1.0);
@@ -1166,9 +1322,13 @@ fn series_figure(res: &mut Results, kind: PlotKind, sel: &[Candidate]) -> Result
                 }
                 v
             };
-            let mut panels = vec![crank_panel("needle lift, µm", cycle, per("needle_lift_um"), true), crank_panel("piezo stroke, µm", cycle, per("piezo_disp_um"), true), crank_panel("p_inj, MPa", cycle, rows(&p_cols), true)];
-            if !q_cols.is_empty() {
-                panels.push(crank_panel("Q_inj, l/min", cycle, rows(&q_cols), true));
+            let mut panels = vec![
+                crank_panel("needle lift x_iv, µm", cycle, rows(&ic.needle), true),
+                crank_panel("piezo stroke x_pz, µm", cycle, rows(&ic.piezo), true),
+                crank_panel("injection pressure P_inj, MPa", cycle, rows(&ic.p), true),
+            ];
+            if !ic.q.is_empty() {
+                panels.push(crank_panel("injection flow Q_inj, l/min", cycle, rows(&ic.q), true));
             }
             panels
         }
@@ -1191,15 +1351,75 @@ fn parquet_metadata(path: &Path) -> Result<Vec<(String, String)>, PlotError> {
     Ok(md.key_value_metadata().iter().flatten().map(|kv| (kv.key.clone(), kv.value.clone().unwrap_or_default())).collect())
 }
 
-/// The orifices of the study that produced `dir` (from the study text the run stored in
-/// the summary's metadata); empty when it cannot be read.
-fn study_orifices(dir: &Path) -> Vec<OrificeMark> {
-    let Ok(md) = parquet_metadata(&dir.join("summary.parquet")) else { return vec![] };
-    let Some((_, text)) = md.into_iter().find(|(k, _)| k == "study_toml") else { return vec![] };
-    match crate::study::Study::from_str_named(&text, "study_toml") {
-        Ok(s) => s.bearing.orifices.iter().map(|o| OrificeMark { theta_deg: o.angle_deg, z_mm: o.z_m * 1e3, diameter_mm: o.diameter_m * 1e3 }).collect(),
-        Err(_) => vec![],
+/// The study that produced `dir`, from the study text the run stored in the summary's
+/// metadata; `None` when absent or unreadable (results written by other tools).
+fn stored_study(dir: &Path) -> Option<crate::study::Study> {
+    let md = parquet_metadata(&dir.join("summary.parquet")).ok()?;
+    let (_, text) = md.into_iter().find(|(k, v)| k == "study_toml" && !v.is_empty())?;
+    crate::study::Study::from_str_named(&text, "study_toml").ok()
+}
+
+/// The orifices of a hybrid design's rows, in the convention of `Study::hybrid_bearing`:
+/// each row at bearing angle Θ is a pair of orifices symmetric across the width, at
+/// z = āb·L and (1 − āb)·L (āb the land ratio, L the bearing width).
+pub fn hybrid_orifice_marks(angles_deg: &[f64], land_ratio: f64, diameter_mm: f64, width_mm: f64) -> Vec<OrificeMark> {
+    angles_deg
+        .iter()
+        .flat_map(|&a| [land_ratio, 1.0 - land_ratio].map(|zr| OrificeMark { theta_deg: a, z_mm: zr * width_mm, diameter_mm }))
+        .collect()
+}
+
+/// Orifice row angles of a summary's `orifice_angles_deg` cell ("180;225"; empty: none).
+fn parse_angles(cell: &str) -> Result<Vec<f64>, String> {
+    cell.split(';').map(str::trim).filter(|t| !t.is_empty()).map(|t| t.parse::<f64>().map_err(|_| format!("'{t}' in '{cell}' is not an angle"))).collect()
+}
+
+/// Orifices of one candidate: the study's fixed `bearing.orifices` plus, for a hybrid
+/// design, its rows from the summary (`orifice_angles_deg`, `land_ratio`,
+/// `orifice_diameter_mm`, falling back to the study's `[hybrid]` values). `width_mm`
+/// stands in for the bearing width when the study text is not stored.
+fn orifice_marks(summary: &DataFrame, study: Option<&crate::study::Study>, id: i64, width_mm: Option<f64>) -> Result<Vec<OrificeMark>, PlotError> {
+    const T: &str = "summary.parquet";
+    let mut out: Vec<OrificeMark> = study
+        .map(|s| s.bearing.orifices.iter().map(|o| OrificeMark { theta_deg: o.angle_deg, z_mm: o.z_m * 1e3, diameter_mm: o.diameter_m * 1e3 }).collect())
+        .unwrap_or_default();
+    if !has(summary, "orifice_angles_deg") {
+        return Ok(out);
     }
+    let ids = f64_col(summary, T, "candidate_id")?;
+    let Some(i) = ids.iter().position(|&v| v as i64 == id) else {
+        return Err(PlotError::UnknownCandidate { id, table: T.into(), available: ids.iter().map(|v| (*v as i64).to_string()).collect::<Vec<_>>().join(", ") });
+    };
+    let cells = str_col(summary, T, "orifice_angles_deg")?;
+    let angles = parse_angles(&cells[i]).map_err(|message| PlotError::Column { table: T.into(), column: "orifice_angles_deg".into(), message })?;
+    if angles.is_empty() {
+        return Ok(out);
+    }
+    let hybrid = study.and_then(|s| s.hybrid.as_ref());
+    let value = |col: &str, fallback: Option<f64>| -> Result<f64, PlotError> {
+        let v = if has(summary, col) { f64_col(summary, T, col)?[i] } else { f64::NAN };
+        v.is_finite().then_some(v).or(fallback).ok_or_else(|| PlotError::MissingColumns {
+            kind: "pressure".into(),
+            table: T.into(),
+            missing: col.into(),
+            hint: " (needed to place the orifices of a hybrid design)".into(),
+        })
+    };
+    let land = value("land_ratio", hybrid.map(|h| h.land_ratio))?;
+    let diameter_mm = value("orifice_diameter_mm", hybrid.map(|h| h.orifice_diameter_m * 1e3))?;
+    let Some(width_mm) = study.map(|s| s.bearing.width_m * 1e3).or(width_mm) else {
+        return Err(PlotError::BadRequest(format!("candidate {id}: the bearing width is unknown (no study text in {T}'s metadata), so its orifices cannot be placed")));
+    };
+    out.extend(hybrid_orifice_marks(&angles, land, diameter_mm, width_mm));
+    Ok(out)
+}
+
+/// The orifices a `pressure` map of candidate `id` draws: the study's `bearing.orifices`
+/// and, for a hybrid design, the pair of orifices of each of its rows (see
+/// [`hybrid_orifice_marks`]).
+pub fn candidate_orifices(dir: &Path, id: i64) -> Result<Vec<OrificeMark>, PlotError> {
+    let res = Results::open(dir)?;
+    orifice_marks(&res.summary, stored_study(dir).as_ref(), id, None)
 }
 
 /// Builds a (Θ, z) field from long-format rows, one per node.
@@ -1247,7 +1467,10 @@ fn pressure_figure(res: &mut Results, req: &PlotRequest) -> Result<Figure, PlotE
     let pick = |v: &[f64]| rows.iter().map(|&i| v[i]).collect::<Vec<f64>>();
     let (t, zz, f) = field_from_rows(&pick(&theta), &pick(&z), &pick(&p))?;
     let title = format!("{}: film pressure, {} at θc = {:.1}°", study_name(&res.dir), cand.label, at);
-    field_figure(&t, &zz, &f, &study_orifices(&res.dir), title)
+    // Without a stored study the field's axial extent is the bearing width (z₀ = 0, z_n = L).
+    let width_mm = zz.last().copied().zip(zz.first().copied()).map(|(b, a)| b - a);
+    let orifices = orifice_marks(&res.summary, stored_study(&res.dir).as_ref(), cand.id, width_mm)?;
+    field_figure(&t, &zz, &f, &orifices, title)
 }
 
 fn field_figure(theta_deg: &[f64], z_mm: &[f64], p_mpa: &[f64], orifices: &[OrificeMark], title: String) -> Result<Figure, PlotError> {
@@ -1285,6 +1508,10 @@ fn numeric_columns(df: &DataFrame) -> Vec<String> {
     df.columns().iter().filter(|c| c.dtype().is_primitive_numeric()).map(|c| c.name().to_string()).collect()
 }
 
+/// Most labels on a sweep's Pareto front: 10 names fit beside the markers at the default
+/// 1200×800 px without crowding; the ranked list is `oilfilm rank`'s job.
+const SWEEP_LABELS: usize = 10;
+
 fn sweep_figure(summary: &DataFrame, x: Option<&str>, title: String) -> Result<Figure, PlotError> {
     const T: &str = "summary.parquet";
     require(summary, T, "sweep", &["power_saving_w", "h_min_um"], " (power savings come from a design sweep against the conventional bearing)")?;
@@ -1318,7 +1545,7 @@ fn sweep_figure(summary: &DataFrame, x: Option<&str>, title: String) -> Result<F
         return Err(PlotError::BadRequest("plot 'sweep': no candidate succeeded".into()));
     }
     let x_label = axis_label(x);
-    Ok(Figure { title, body: Body::Sweep(Sweep { x_label, groups, points, n_labelled: 5 }) })
+    Ok(Figure { title, body: Body::Sweep(Sweep { x_label, groups, points, n_labelled: SWEEP_LABELS }) })
 }
 
 /// A readable axis label for a column name (`speed_rpm` → "speed, rpm").
@@ -1367,6 +1594,16 @@ fn plot_with(res: &mut Results, req: &PlotRequest) -> Result<PathBuf, PlotError>
                 return Err(PlotError::BadRequest("plot 'sweep' shows every candidate: --candidate does not apply".into()));
             }
             sweep_figure(&res.summary, req.x.as_deref(), format!("{}: power saving of the design sweep", study_name(&res.dir)))?
+        }
+        PlotKind::Injector if req.candidates.is_empty() => {
+            // Default: the candidates that ran an injector (the best few when many).
+            let with = res.injector_candidates()?;
+            if with.is_empty() {
+                let ok: Vec<String> = res.candidates.iter().filter(|c| c.ok).map(|c| format!("{} ({})", c.id, c.label)).collect();
+                return Err(PlotError::NoInjectorSignals { candidates: ok.join(", "), with_signals: "none".into() });
+            }
+            let sel = select(&with, &[])?;
+            series_figure(res, PlotKind::Injector, &sel)?
         }
         k => {
             let sel = select(&res.candidates, &req.candidates)?;
@@ -1420,17 +1657,19 @@ pub fn report(dir: &Path, out: &Path, top: usize) -> Result<PathBuf, PlotError> 
     let mut notes: Vec<String> = vec![];
     if !ids.is_empty() {
         let mut kinds = vec![PlotKind::Orbit, PlotKind::Hmin, PlotKind::Pmax, PlotKind::Forces, PlotKind::Power];
-        if res.timeseries_columns().map(|c| c.iter().any(|c| c == "needle_lift_um")).unwrap_or(false) {
+        if res.timeseries_columns().map(|c| c.iter().any(|c| c.starts_with("needle_lift_um"))).unwrap_or(false) {
             kinds.push(PlotKind::Injector);
         }
         for k in kinds {
             let file = format!("{}.png", k.name());
             let mut req = PlotRequest::new(k);
-            req.candidates = ids.clone();
+            // The injector plot shows the candidates that ran an injector, which need not
+            // be among the best few.
+            req.candidates = if k == PlotKind::Injector { vec![] } else { ids.clone() };
             req.out = Some(out.join(&file));
             match plot_with(&mut res, &req) {
                 Ok(_) => figures.push((file, k.name().to_string())),
-                Err(e @ PlotError::MissingColumns { .. }) if k == PlotKind::Injector => notes.push(e.to_string()),
+                Err(e @ (PlotError::MissingColumns { .. } | PlotError::NoInjectorSignals { .. })) if k == PlotKind::Injector => notes.push(e.to_string()),
                 Err(e) => return Err(e),
             }
         }

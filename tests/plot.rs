@@ -1,6 +1,6 @@
 //! `oilfilm plot` and `oilfilm report`: every plot kind renders an image of the requested
 //! size from the results of a tiny study run here; bad requests fail with a clear message.
-use oilfilm::plot::{render_pressure_field, render_sweep, OrificeMark, NO_FIELDS};
+use oilfilm::plot::{candidate_orifices, hybrid_orifice_marks, place_labels, plot, render_pressure_field, render_sweep, LabelBox, OrificeMark, PlotError, PlotKind, PlotRequest, NO_FIELDS};
 use oilfilm::results::{to_frame, write_parquet, Row};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -262,7 +262,7 @@ fn later_columns_injector_power_sweep_and_report() {
         ok(&oilfilm(&args));
         let svg = std::fs::read_to_string(&f).unwrap();
         let want: &[&str] = match kind {
-            "injector" => &["needle lift, µm", "piezo stroke, µm", "p_inj, MPa", "Q_inj, l/min", "cand 3, orifice row 1"],
+            "injector" => &["needle lift x_iv, µm", "piezo stroke x_pz, µm", "injection pressure P_inj, MPa", "injection flow Q_inj, l/min", "cand 3, row 1"],
             "power" => &["friction power, W", "injection power, W"],
             _ => &["orifice angle, °", "power saving, W", "lowest h_min over the cycle, µm", "Pareto front", "row_a", "conventional"],
         };
@@ -321,4 +321,211 @@ fn sweep_renderer_from_a_data_frame() {
     assert_png(&f, 1000, 500);
     let e = render_sweep(&df, "nope", "x", &f, 1000, 500).unwrap_err().to_string();
     assert!(e.contains("nope") && e.contains("injection_pressure_mpa"), "{e}");
+}
+
+// ---------------------------------------------------------------------------------------
+// A real coupled-injector run: the bundled ice_injector study, reduced.
+
+/// `studies/ice_injector.toml` cut down to seconds: layout f only (two orifice rows, so
+/// per-row series), a 40×9 grid (36×9 stalls the corrector of the piezo case), 360 steps per cycle, a looser periodicity test, and the
+/// film field saved at θc = 370° (just after firing) for the pressure map. Every
+/// replacement must match, so a change of the bundled study breaks this loudly.
+fn reduced_ice_injector() -> String {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/studies/ice_injector.toml");
+    let mut text = std::fs::read_to_string(path).unwrap();
+    for (from, to) in [
+        ("grid = \"90x21\"", "grid = \"40x9\""),
+        ("steps_per_cycle = 720", "steps_per_cycle = 360\nperiodic_tol = 0.01"),
+        ("  { name = \"a\", angles_deg = [180] },\n", ""),
+    ] {
+        assert!(text.contains(from), "studies/ice_injector.toml no longer contains {from:?}");
+        text = text.replacen(from, to, 1);
+    }
+    text + "\n[output]\npressure_fields_deg = [370.0]\n"
+}
+
+/// The reduced study and its results directory, run once (library API) for all tests.
+fn injector_run() -> &'static (oilfilm::study::Study, PathBuf) {
+    static RUN: OnceLock<(oilfilm::study::Study, PathBuf)> = OnceLock::new();
+    RUN.get_or_init(|| {
+        let study = oilfilm::study::Study::from_str_named(&reduced_ice_injector(), "ice_injector_reduced.toml").unwrap();
+        let t0 = std::time::Instant::now();
+        let outcomes = oilfilm::runner::run_all(&study);
+        println!("reduced ice_injector: {} candidates in {:.1} s", outcomes.len(), t0.elapsed().as_secs_f64());
+        for o in &outcomes {
+            assert!(o.result.is_ok(), "{}: {:?}", o.case.label, o.result.as_ref().err());
+        }
+        let out = tmp("injector-run");
+        oilfilm::runner::write_results(&study, &outcomes, &out).unwrap();
+        (study, out)
+    })
+}
+
+fn request(kind: PlotKind, candidates: &[i64], out: PathBuf, w: u32, h: u32) -> PlotRequest {
+    let mut r = PlotRequest::new(kind);
+    r.candidates = candidates.to_vec();
+    r.out = Some(out);
+    r.width = w;
+    r.height = h;
+    r
+}
+
+/// Candidate ids of the reduced run: conventional, f prescribed, f with the piezo injector.
+fn ids_by_injection(study: &oilfilm::study::Study) -> (i64, i64, i64) {
+    let d = study.designs();
+    let find = |layout: &str, inj: &str| d.iter().position(|d| d.layout == layout && d.injection == inj).unwrap_or_else(|| panic!("no design {layout}/{inj}")) as i64;
+    (find("conventional", "none"), find("f", "prescribed"), find("f", "piezo"))
+}
+
+#[test]
+fn injector_plot_of_a_real_coupled_run_has_one_series_per_row() {
+    let (study, dir) = injector_run();
+    let (conv, presc, piezo) = ids_by_injection(study);
+    // The run wrote real, non-trivial injector signals for both rows of the piezo case.
+    let ts = oilfilm::results::read_parquet(&dir.join("timeseries.parquet")).unwrap();
+    for c in ["needle_lift_um_0", "needle_lift_um_1", "piezo_disp_um_0", "piezo_disp_um_1", "p_inj_mpa_0", "p_inj_mpa_1", "q_inj_lpm_1"] {
+        let col = ts.column(c).unwrap_or_else(|_| panic!("timeseries lacks {c}")).f64().unwrap().clone();
+        assert!(col.iter().flatten().any(|v| v > 0.0), "{c} is never positive");
+    }
+    let out = tmp("injector-real");
+    // PNG of the requested size, default selection (the injector candidates).
+    let f = plot(dir, &request(PlotKind::Injector, &[], out.join("inj.png"), 900, 1000)).unwrap();
+    assert_png(&f, 900, 1000);
+    // One candidate, two rows: a series per row, named with the row's bearing angle, on
+    // axes that carry their units.
+    let f = plot(dir, &request(PlotKind::Injector, &[piezo], out.join("inj.svg"), 900, 1000)).unwrap();
+    let svg = std::fs::read_to_string(&f).unwrap();
+    for t in ["orifice row 0 (Θ = 180°)", "orifice row 1 (Θ = 225°)", "needle lift x_iv, µm", "piezo stroke x_pz, µm", "injection pressure P_inj, MPa", "injection flow Q_inj, l/min", "crank angle θc, °"] {
+        assert!(svg.contains(t), "injector SVG lacks {t:?}");
+    }
+    // The needle lift reaches its 300 µm stop in this run: the needle panel's ticks span it.
+    assert!(svg.lines().any(|l| l.trim() == "300"), "needle-lift axis does not reach the real 300 µm lift");
+    // Beside the prescribed case: its rule's P_inj is overlaid, the injector panels only
+    // show the coupled case.
+    let f = plot(dir, &request(PlotKind::Injector, &[presc, piezo], out.join("both.svg"), 900, 1000)).unwrap();
+    let svg = std::fs::read_to_string(&f).unwrap();
+    let label = |id: i64| oilfilm::runner::cases(study)[id as usize].label.clone();
+    assert!(svg.contains(&format!("{}, row 1 (Θ = 225°)", label(presc))) && svg.contains(&format!("{}, row 1 (Θ = 225°)", label(piezo))), "both candidates' rows in the legend");
+    // A candidate without injector signals: a clear error naming the ones that have them.
+    for id in [conv, presc] {
+        let e = plot(dir, &request(PlotKind::Injector, &[id], out.join("x.png"), 600, 400)).unwrap_err();
+        assert!(matches!(e, PlotError::NoInjectorSignals { .. }), "{e}");
+        let m = e.to_string();
+        assert!(m.contains("ran without an injector model") && m.contains(&format!("{piezo} ({})", label(piezo))), "{m}");
+    }
+    // The report adds the injector plot.
+    let rep = tmp("injector-report");
+    ok(&oilfilm(&["report", dir.to_str().unwrap(), "-o", rep.to_str().unwrap()]));
+    let html = std::fs::read_to_string(rep.join("index.html")).unwrap();
+    assert!(html.contains("<img src=\"injector.png\""), "{html}");
+    assert_png(&rep.join("injector.png"), 1200, 800);
+}
+
+#[test]
+fn hybrid_orifice_marks_follow_the_designs_bearing() {
+    let (study, dir) = injector_run();
+    for (id, d) in study.designs().iter().enumerate() {
+        let want: Vec<OrificeMark> = study.hybrid_bearing(d).orifices.iter().map(|o| OrificeMark { theta_deg: o.angle_deg, z_mm: o.z_m * 1e3, diameter_mm: o.diameter_m * 1e3 }).collect();
+        let got = candidate_orifices(dir, id as i64).unwrap();
+        assert_eq!(got.len(), want.len(), "candidate {id} ({})", d.layout);
+        for (g, w) in got.iter().zip(&want) {
+            assert!((g.theta_deg - w.theta_deg).abs() < 1e-9 && (g.z_mm - w.z_mm).abs() < 1e-9 && (g.diameter_mm - w.diameter_mm).abs() < 1e-9, "candidate {id}: {g:?} vs {w:?}");
+        }
+    }
+    // Layout f: rows at 180° and 225°, each a pair at z = 0.2·45 = 9 mm and 0.8·45 = 36 mm.
+    let (conv, _, piezo) = ids_by_injection(study);
+    assert!(candidate_orifices(dir, conv).unwrap().is_empty());
+    let f = candidate_orifices(dir, piezo).unwrap();
+    let expect = [(180.0, 9.0), (180.0, 36.0), (225.0, 9.0), (225.0, 36.0)];
+    assert_eq!(f.len(), 4);
+    for (m, (t, z)) in f.iter().zip(expect) {
+        assert!((m.theta_deg - t).abs() < 1e-9 && (m.z_mm - z).abs() < 1e-9 && (m.diameter_mm - 3.0).abs() < 1e-9, "{m:?}");
+    }
+    assert_eq!(hybrid_orifice_marks(&[90.0], 0.25, 2.0, 40.0), vec![OrificeMark { theta_deg: 90.0, z_mm: 10.0, diameter_mm: 2.0 }, OrificeMark { theta_deg: 90.0, z_mm: 30.0, diameter_mm: 2.0 }]);
+    assert!(matches!(candidate_orifices(dir, 99), Err(PlotError::UnknownCandidate { id: 99, .. })));
+}
+
+#[test]
+fn pressure_map_of_a_hybrid_candidate_draws_its_orifices() {
+    let (study, dir) = injector_run();
+    let (conv, presc, _) = ids_by_injection(study);
+    let out = tmp("hybrid-pressure");
+    let f = plot(dir, &request(PlotKind::Pressure, &[presc], out.join("p.png"), 1000, 600)).unwrap();
+    assert_png(&f, 1000, 600);
+    let svg_of = |id: i64, name: &str| {
+        let f = plot(dir, &request(PlotKind::Pressure, &[id], out.join(name), 1000, 600)).unwrap();
+        std::fs::read_to_string(f).unwrap()
+    };
+    let svg = svg_of(presc, "p.svg");
+    assert!(svg.contains("injection orifice") && svg.contains("θc = 370.0°"), "hybrid map lacks its orifices");
+    // Each orifice is a white ring inside a black one, plus the legend's ring: layout f's
+    // two rows × two orifices give 2·4 + 1 circles.
+    assert_eq!(svg.matches("<circle").count(), 2 * 4 + 1, "orifice rings on the hybrid map");
+    let svg = svg_of(conv, "c.svg");
+    assert!(!svg.contains("injection orifice") && !svg.contains("<circle"), "the conventional bearing has no orifices");
+}
+
+// ---------------------------------------------------------------------------------------
+// Sweep labels on a large front.
+
+#[test]
+fn greedy_label_placement_never_overlaps_on_a_200_point_front() {
+    // A 200-point front in pixels: a descending quarter circle over a 1000×700 plot.
+    let area = LabelBox { x: 100, y: 50, w: 1000, h: 700 };
+    let anchors: Vec<(i32, i32)> = (0..200)
+        .map(|i| {
+            let t = std::f64::consts::FRAC_PI_2 * i as f64 / 199.0;
+            (100 + (950.0 * t.sin()) as i32, 750 - (650.0 * t.cos()) as i32)
+        })
+        .collect();
+    let sizes: Vec<(i32, i32)> = (0..200).map(|i| (60 + 7 * (i % 9) as i32, 15)).collect();
+    let markers: Vec<LabelBox> = anchors.iter().map(|&(x, y)| LabelBox { x: x - 4, y: y - 4, w: 9, h: 9 }).collect();
+    for max in [10, 1000] {
+        let boxes = place_labels(&anchors, &sizes, 6, area, &markers, max);
+        assert_eq!(boxes.len(), 200);
+        let placed: Vec<(usize, LabelBox)> = boxes.iter().enumerate().filter_map(|(i, b)| b.map(|b| (i, b))).collect();
+        assert!(boxes[0].is_some(), "the first (best) label is always placed when it fits");
+        assert!(placed.len() >= 8 && placed.len() <= max.min(199), "placed {} of 200 (max {max})", placed.len());
+        for (k, &(i, a)) in placed.iter().enumerate() {
+            assert!(a.inside(&area), "label {i} leaves the plot: {a:?}");
+            assert_eq!((a.w, a.h), sizes[i]);
+            assert!(markers.iter().all(|m| !m.intersects(&a)), "label {i} covers a marker");
+            // Beside its own anchor: within a gap + box of the point.
+            let (ax, ay) = anchors[i];
+            assert!(ax >= a.x - 6 - a.w && ax <= a.x + a.w + 6 && ay >= a.y - 6 - a.h && ay <= a.y + a.h + 6, "label {i} is far from its point");
+            for &(j, b) in &placed[k + 1..] {
+                assert!(!a.intersects(&b), "labels {i} {a:?} and {j} {b:?} overlap");
+            }
+        }
+    }
+    // Two labels of one spot: the second goes elsewhere or is dropped, never on top.
+    let b = place_labels(&[(500, 400), (500, 400), (500, 400)], &[(80, 15); 3], 5, area, &[], 10);
+    assert!(b.iter().all(|x| x.is_some()) && !b[0].unwrap().intersects(&b[1].unwrap()) && !b[1].unwrap().intersects(&b[2].unwrap()));
+}
+
+#[test]
+fn sweep_of_a_200_point_front_renders_with_few_separate_labels() {
+    let mut rows = vec![];
+    for i in 0..200usize {
+        // All on the front: saving falls as h_min rises.
+        let t = std::f64::consts::FRAC_PI_2 * i as f64 / 199.0;
+        let mut r = Row::new();
+        r.set("candidate_id", i).set("label", format!("design {i}")).set("status", "ok").set("layout", if i % 2 == 0 { "a" } else { "f" });
+        r.set("h_min_um", 2.0 + 6.0 * t.sin()).set("power_saving_w", 40.0 * t.cos()).set("p_inj_high_mpa", 6.0 + (i % 4) as f64 * 2.0);
+        rows.push(r);
+    }
+    let df = to_frame(&rows).unwrap();
+    let d = tmp("sweep-200");
+    let f = d.join("s.png");
+    render_sweep(&df, "p_inj_high_mpa", "200-point front", &f, 1200, 800).unwrap();
+    assert_png(&f, 1200, 800);
+    let f = d.join("s.svg");
+    render_sweep(&df, "p_inj_high_mpa", "200-point front", &f, 1200, 800).unwrap();
+    let svg = std::fs::read_to_string(&f).unwrap();
+    // plotters writes each text's content on a line of its own.
+    let texts: Vec<&str> = svg.lines().map(str::trim).collect();
+    let n = (0..200).filter(|i| texts.contains(&format!("#{i} design {i}").as_str())).count();
+    assert!((3..=10).contains(&n), "{n} front labels drawn (want 3..=10)");
+    assert!(texts.contains(&"#0 design 0"), "the largest saving is labelled");
+    assert!(texts.contains(&"#199 design 199"), "the thickest film is labelled");
 }
