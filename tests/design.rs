@@ -193,14 +193,14 @@ p_low_mpa = [5]
 
 #[test]
 fn zipped_pairs_vary_together_and_crossed_pairs_are_constrained() {
-    let zipped = study("[sweep]\nzip = [[\"p_high_mpa\", \"p_low_mpa\"]]\n[sweep.parameters]\nrule = [\"R1\"]\np_high_mpa = [6, 10]\np_low_mpa = [3, 5]\n").unwrap();
+    let zipped = study("[sweep]\nzip = [[\"p_high_mpa\", \"p_low_mpa\"]]\n[sweep.parameters]\norifice_angle_1_deg = [180]\nrule = [\"R1\"]\np_high_mpa = [6, 10]\np_low_mpa = [3, 5]\n").unwrap();
     let pairs: Vec<(f64, f64)> = cases(&zipped)[1..].iter().map(|c| (c.design.p_high_mpa, c.design.p_low_mpa)).collect();
     assert_eq!(pairs, [(6.0, 3.0), (10.0, 5.0)]);
-    let crossed = study("[sweep]\nconstraints = [\"p_high_mpa > p_low_mpa\"]\n[sweep.parameters]\nrule = [\"R1\"]\np_high_mpa = [4, 10]\np_low_mpa = [3, 5]\n").unwrap();
+    let crossed = study("[sweep]\nconstraints = [\"p_high_mpa > p_low_mpa\"]\n[sweep.parameters]\norifice_angle_1_deg = [180]\nrule = [\"R1\"]\np_high_mpa = [4, 10]\np_low_mpa = [3, 5]\n").unwrap();
     let pairs: Vec<(f64, f64)> = cases(&crossed)[1..].iter().map(|c| (c.design.p_high_mpa, c.design.p_low_mpa)).collect();
     assert_eq!(pairs, [(4.0, 3.0), (10.0, 3.0), (10.0, 5.0)]);
     assert_eq!(crossed.design.as_ref().unwrap().dropped, 1);
-    let e = study("[sweep]\nzip = [[\"p_high_mpa\", \"p_low_mpa\"]]\n[sweep.parameters]\nrule = [\"R1\"]\np_high_mpa = [6, 10]\np_low_mpa = [3]\n").unwrap_err();
+    let e = study("[sweep]\nzip = [[\"p_high_mpa\", \"p_low_mpa\"]]\n[sweep.parameters]\norifice_angle_1_deg = [180]\nrule = [\"R1\"]\np_high_mpa = [6, 10]\np_low_mpa = [3]\n").unwrap_err();
     assert!(e.contains("sweep.zip[0]") && e.contains("1 levels of p_low_mpa"), "{e}");
 }
 
