@@ -34,3 +34,4 @@ pub mod plot;
 pub mod results;
 pub mod runner;
 pub mod study;
+pub mod sweep;

@@ -16,9 +16,19 @@ struct Cli {
 enum Command {
     /// Steadily loaded full bearing at a given eccentricity ratio: Raimondi & Boyd's quantities.
     Static(StaticArgs),
-    /// Run every case of a study: coupled machine cycles to a periodic orbit; writes
-    /// <out>/summary.parquet and <out>/timeseries.parquet.
+    /// Run every case of a study: coupled machine cycles to a periodic orbit; writes parts
+    /// under <out>/parts as candidates finish, then <out>/summary.parquet and
+    /// <out>/timeseries.parquet (a sharded run leaves the merge to `oilfilm merge`).
     Run(RunArgs),
+    /// Merge the parts of a results directory (all shards) into one ranked
+    /// <dir>/summary.parquet, timeseries.parquet (and fields.parquet).
+    Merge {
+        /// Results directory (with parts/).
+        dir: std::path::PathBuf,
+        /// Merge even when candidates of the study are missing (otherwise an error).
+        #[arg(long)]
+        partial: bool,
+    },
     /// Ranked table of one or many result directories (best first).
     Rank {
         /// Result directories or summary.parquet files.
@@ -109,6 +119,18 @@ struct RunArgs {
     /// Where film solves run: auto | cpu | gpu (overrides the study's film.backend).
     #[arg(long)]
     backend: Option<oilfilm::backend::Backend>,
+    /// Continue an interrupted run: keep the candidates already in <out>/parts (same study
+    /// only) and run the rest.
+    #[arg(long)]
+    resume: bool,
+    /// Run shard i of n (candidate k belongs to shard k mod n). Default: from
+    /// SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT, or JOB_COMPLETION_INDEX/OILFILM_SHARD_COUNT,
+    /// else 0/1 (everything).
+    #[arg(long)]
+    shard: Option<String>,
+    /// Seconds between writes of finished candidates to <out>/parts (0: after every one).
+    #[arg(long, default_value_t = 10.0)]
+    flush_s: f64,
 }
 
 #[derive(Parser)]
@@ -255,27 +277,66 @@ fn run_study(a: RunArgs) -> Result<()> {
     study.film.solver = solver;
     eprintln!("{line}");
     let out = a.out.unwrap_or_else(|| std::path::PathBuf::from("out").join(&study.study.name));
+    let shard = match &a.shard {
+        Some(s) => oilfilm::sweep::Shard::parse(s)?,
+        None => oilfilm::sweep::Shard::from_env(|k| std::env::var(k).ok())?.unwrap_or_default(),
+    };
+    if !(a.flush_s >= 0.0) {
+        bail!("--flush-s = {} is out of range: ≥ 0", a.flush_s);
+    }
     let cases = oilfilm::runner::cases(&study);
-    eprintln!("oilfilm run: {} — {} case(s), film {:?}/{:?}, solver {:?}, {} steps per cycle", study.study.name, cases.len(), study.film.model, study.film.cavitation, study.film.solver, study.integration.steps_per_cycle);
+    let mine = cases.iter().filter(|c| shard.owns(c.candidate_id)).count();
+    let sh = if shard.count > 1 { format!(", shard {shard}: {mine} of them") } else { String::new() };
+    eprintln!("oilfilm run: {} — {} case(s){sh}, film {:?}/{:?}, solver {:?}, {} steps per cycle", study.study.name, cases.len(), study.film.model, study.film.cavitation, study.film.solver, study.integration.steps_per_cycle);
     let t0 = std::time::Instant::now();
-    let outcomes = oilfilm::runner::run_all(&study);
-    oilfilm::runner::write_results(&study, &outcomes, &out)?;
-    println!("{:<28} {:>8} {:>10} {:>9} {:>10} {:>9} {:>11} {:>9} {:>7}", "case", "status", "h_min µm", "at °", "p_max MPa", "at °", "P_f W", "vrms mm/s", "cycles");
-    for o in &outcomes {
-        match &o.result {
-            Ok(c) => {
-                let off = study.theta_c_offset_deg();
-                let cyc = study.cylinder_pressure(o.case.speed_rpm).cycle_deg();
-                let (h, hd) = c.h_min();
-                let (p, pd) = c.p_max();
-                println!("{:<28} {:>8} {:>10.3} {:>9.1} {:>10.3} {:>9.1} {:>11.3} {:>9.3} {:>7}", o.case.label, "ok", h * 1e6, (hd + off).rem_euclid(cyc), p * 1e-6, (pd + off).rem_euclid(cyc), c.friction_power_avg_w(), c.v_rms_m_s() * 1e3, c.cycles);
-            }
-            Err(e) => println!("{:<28} {:>8} {e}", o.case.label, "failed"),
+    let opts = oilfilm::sweep::RunOptions { shard, resume: a.resume, flush_s: a.flush_s, ..Default::default() };
+    let rep = oilfilm::sweep::run(&study, &out, &opts)?;
+    let Some(m) = &rep.merged else {
+        eprintln!(
+            "shard {shard}: {} candidate(s) run, {} failed, {} found done, in {:.1} s; parts in {}/parts — `oilfilm merge {}` once every shard is done",
+            rep.ran, rep.failed, rep.skipped, t0.elapsed().as_secs_f64(), out.display(), out.display()
+        );
+        return Ok(());
+    };
+    print_summary(&m.rows);
+    eprintln!(
+        "wrote {}/summary.parquet, timeseries.parquet{} ({} ok, {} failed; {} run now, {} resumed) in {:.1} s",
+        out.display(),
+        if study.output.pressure_fields_deg.is_empty() { "" } else { ", fields.parquet" },
+        m.candidates - m.failed,
+        m.failed,
+        rep.ran,
+        rep.skipped,
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// The run's table on stdout, one line per candidate.
+fn print_summary(rows: &[oilfilm::results::Row]) {
+    use oilfilm::results::Value;
+    let s = |r: &oilfilm::results::Row, k: &str| match r.get(k) {
+        Some(Value::Str(v)) => v.clone(),
+        Some(Value::I64(v)) => v.to_string(),
+        Some(Value::F64(v)) => format!("{v}"),
+        None => String::new(),
+    };
+    let f = |r: &oilfilm::results::Row, k: &str| match r.get(k) {
+        Some(Value::F64(v)) => *v,
+        Some(Value::I64(v)) => *v as f64,
+        _ => f64::NAN,
+    };
+    println!("{:<28} {:>8} {:>5} {:>10} {:>9} {:>10} {:>9} {:>11} {:>9} {:>7}", "case", "status", "rank", "h_min µm", "at °", "p_max MPa", "at °", "P_f W", "vrms mm/s", "cycles");
+    for r in rows {
+        if s(r, "status") == "ok" {
+            println!(
+                "{:<28} {:>8} {:>5} {:>10.3} {:>9.1} {:>10.3} {:>9.1} {:>11.3} {:>9.3} {:>7}",
+                s(r, "label"), "ok", s(r, "rank"), f(r, "h_min_um"), f(r, "h_min_crank_deg"), f(r, "p_max_mpa"), f(r, "p_max_crank_deg"), f(r, "friction_power_w"), f(r, "vrms_mm_s"), s(r, "cycles")
+            );
+        } else {
+            println!("{:<28} {:>8} {}", s(r, "label"), s(r, "status"), s(r, "error"));
         }
     }
-    let failed = outcomes.iter().filter(|o| o.result.is_err()).count();
-    eprintln!("wrote {}/summary.parquet, timeseries.parquet{} ({} ok, {} failed) in {:.1} s", out.display(), if study.output.pressure_fields_deg.is_empty() { "" } else { ", fields.parquet" }, outcomes.len() - failed, failed, t0.elapsed().as_secs_f64());
-    Ok(())
 }
 
 fn main() {
@@ -283,6 +344,12 @@ fn main() {
     let r = match cli.command {
         Command::Static(a) => run_static(a),
         Command::Run(a) => run_study(a),
+        Command::Merge { dir, partial } => oilfilm::sweep::merge(&dir, partial).map(|m| {
+            if !m.missing.is_empty() {
+                eprintln!("warning: {} candidate(s) missing (--partial)", m.missing.len());
+            }
+            println!("wrote {}/summary.parquet ({} candidates, {} failed)", m.dir.display(), m.candidates, m.failed);
+        }).map_err(Into::into),
         Command::Plot(a) => run_plot(a),
         Command::Report(a) => run_report(a),
         Command::Rank { results, by, ascending, top, filter } => (|| -> Result<()> {

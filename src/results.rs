@@ -1,8 +1,9 @@
 //! Result tables and their Parquet files. This is the only module that touches polars:
 //! the physics builds plain rows, this module turns them into data frames and files.
 //!
-//! Files are written atomically (to `<name>.tmp`, then renamed), so a killed run never
-//! leaves a truncated table behind.
+//! Files are written atomically (to `<name>.tmp` in the same directory, then renamed), so a
+//! killed run never leaves a truncated table behind. Reading a results directory as the
+//! union of its parts is here too ([`scan_summaries`]); the part layout is [`crate::sweep`]'s.
 
 use polars::prelude::*;
 use std::fs::File;
@@ -144,19 +145,119 @@ pub fn read_parquet(path: &Path) -> Result<DataFrame, ResultsError> {
     ParquetReader::new(f).finish().map_err(|source| ResultsError::Polars { path: path.to_path_buf(), source })
 }
 
+/// Reads a Parquet file's file-level key/value metadata.
+pub fn parquet_metadata(path: &Path) -> Result<Vec<(String, String)>, ResultsError> {
+    let f = File::open(path).map_err(|source| ResultsError::Io { path: path.to_path_buf(), source })?;
+    let mut r = ParquetReader::new(f);
+    let md = r.get_metadata().map_err(|source| ResultsError::Polars { path: path.to_path_buf(), source })?;
+    Ok(md.key_value_metadata().iter().flatten().map(|kv| (kv.key.clone(), kv.value.clone().unwrap_or_default())).collect())
+}
+
+/// The rows of a frame (the inverse of [`to_frame`]): integer columns become `I64`, float
+/// columns `F64`, strings `Str`, other types their string form; a null cell is left out.
+pub fn frame_to_rows(df: &DataFrame) -> Result<Vec<Row>, ResultsError> {
+    let shape = |e: PolarsError| ResultsError::Shape(e.to_string());
+    let mut rows = vec![Row::new(); df.height()];
+    for c in df.get_columns() {
+        let name = c.name().to_string();
+        let s = c.as_materialized_series();
+        match s.dtype() {
+            DataType::Float64 | DataType::Float32 => {
+                let v = s.cast(&DataType::Float64).map_err(shape)?;
+                for (r, x) in rows.iter_mut().zip(v.f64().map_err(shape)?.iter()) {
+                    if let Some(x) = x {
+                        r.0.push((name.clone(), Value::F64(x)));
+                    }
+                }
+            }
+            d if d.is_integer() || d.is_bool() => {
+                let v = s.cast(&DataType::Int64).map_err(shape)?;
+                for (r, x) in rows.iter_mut().zip(v.i64().map_err(shape)?.iter()) {
+                    if let Some(x) = x {
+                        r.0.push((name.clone(), Value::I64(x)));
+                    }
+                }
+            }
+            _ => {
+                let v = s.cast(&DataType::String).map_err(shape)?;
+                for (r, x) in rows.iter_mut().zip(v.str().map_err(shape)?.iter()) {
+                    if let Some(x) = x {
+                        r.0.push((name.clone(), Value::Str(x.to_string())));
+                    }
+                }
+            }
+        }
+    }
+    Ok(rows)
+}
+
+/// Stacks frames whose columns differ (e.g. timeseries of designs with different numbers
+/// of orifice rows): columns are the union in first-seen order, missing cells null. A
+/// column's type is taken from the first frame that has it.
+pub fn concat_diagonal(frames: Vec<DataFrame>) -> Result<DataFrame, ResultsError> {
+    let shape = |e: PolarsError| ResultsError::Shape(e.to_string());
+    let mut names: Vec<(PlSmallStr, DataType)> = vec![];
+    for f in &frames {
+        for c in f.get_columns() {
+            if !names.iter().any(|(n, _)| n == c.name()) {
+                names.push((c.name().clone(), c.dtype().clone()));
+            }
+        }
+    }
+    let mut out: Option<DataFrame> = None;
+    for f in frames {
+        let h = f.height();
+        let mut cols = Vec::with_capacity(names.len());
+        for (n, dt) in &names {
+            cols.push(match f.column(n.as_str()) {
+                Ok(c) if c.dtype() == dt => c.clone(),
+                Ok(c) => c.cast(dt).map_err(shape)?,
+                Err(_) => Column::full_null(n.clone(), h, dt),
+            });
+        }
+        let f = DataFrame::new(h, cols).map_err(shape)?;
+        match &mut out {
+            Some(o) => {
+                o.vstack_mut(&f).map_err(shape)?;
+            }
+            None => out = Some(f),
+        }
+    }
+    let mut out = out.unwrap_or_default();
+    out.rechunk_mut();
+    Ok(out)
+}
+
 /// The summaries of one or many result directories (or summary files) as one LazyFrame.
+///
+/// A directory with part files (`<dir>/parts/*.summary.parquet`, written while a sweep runs,
+/// one set per shard) is read as the union of its parts — de-duplicated by `candidate_id`,
+/// with the power-saving columns and `rank` derived over the whole union (see
+/// [`crate::sweep`]) — so an unfinished, resumed or sharded sweep ranks correctly before any
+/// merge. Parts of the same study found under several directories form one union. A
+/// directory without parts is read from its `summary.parquet`; a file is read as it is.
 pub fn scan_summaries(paths: &[PathBuf]) -> Result<LazyFrame, ResultsError> {
+    if paths.is_empty() {
+        return Err(ResultsError::Shape("no result directory given".into()));
+    }
     let mut frames = vec![];
+    let mut parts: Vec<PathBuf> = vec![];
     for p in paths {
-        let f = if p.is_dir() { p.join("summary.parquet") } else { p.clone() };
-        frames.push(read_parquet(&f)?);
+        if p.is_dir() {
+            let found = crate::sweep::summary_parts(p)?;
+            if found.is_empty() {
+                frames.push(read_parquet(&p.join("summary.parquet"))?);
+            } else {
+                parts.extend(found);
+            }
+        } else {
+            frames.push(read_parquet(p)?);
+        }
     }
-    let mut it = frames.into_iter();
-    let mut df = it.next().ok_or_else(|| ResultsError::Shape("no result directory given".into()))?;
-    for other in it {
-        df.vstack_mut(&other).map_err(|e| ResultsError::Shape(format!("summaries do not share columns: {e}")))?;
+    for u in crate::sweep::unions(&parts)? {
+        frames.push(u.summary_frame()?);
     }
-    Ok(df.lazy())
+    Ok(concat_diagonal(frames)?.lazy())
 }
 
 /// Parses a filter such as `h_min_um > 6 and status == "ok"`: comparisons of a column with
@@ -192,14 +293,31 @@ pub fn parse_filter(text: &str) -> Result<Expr, ResultsError> {
     out.ok_or_else(|| ResultsError::Shape("empty filter".into()))
 }
 
-/// Ranks summaries: optional filter, sort by `by` (descending unless `ascending`), top N, and
-/// a 1-based `rank` column.
+/// Ranks summaries: optional filter, sort by `by` (descending unless `ascending`; NaN and
+/// null last, ties by `candidate_id`), top N, and a 1-based `rank` column in front (any
+/// stored `rank` column, e.g. a merged summary's, is replaced).
 pub fn rank(lf: LazyFrame, by: &str, ascending: bool, filter: Option<&str>, top: Option<usize>) -> Result<DataFrame, ResultsError> {
     let mut lf = lf;
+    let names: Vec<String> = lf.collect_schema().map_err(|e| ResultsError::Shape(e.to_string()))?.iter_names().map(|n| n.to_string()).collect();
+    if names.iter().any(|n| n == "rank") {
+        lf = lf.select(names.iter().filter(|n| *n != "rank").map(|n| col(n.as_str())).collect::<Vec<_>>());
+    }
     if let Some(f) = filter {
         lf = lf.filter(parse_filter(f)?);
     }
-    lf = lf.sort([by], SortMultipleOptions::default().with_order_descending(!ascending).with_nulls_last(true));
+    // Polars orders NaN above every number: map it to null so failed rows go last.
+    let key = if matches!(lf.collect_schema().map_err(|e| ResultsError::Shape(e.to_string()))?.get(by), Some(DataType::Float64 | DataType::Float32)) {
+        col(by).fill_nan(lit(NULL))
+    } else {
+        col(by)
+    };
+    let mut keys = vec![key];
+    let mut desc = vec![!ascending];
+    if names.iter().any(|n| n == "candidate_id") && by != "candidate_id" {
+        keys.push(col("candidate_id"));
+        desc.push(false);
+    }
+    lf = lf.sort_by_exprs(keys, SortMultipleOptions::default().with_order_descending_multi(desc).with_nulls_last(true).with_maintain_order(true));
     if let Some(n) = top {
         lf = lf.limit(n as IdxSize);
     }

@@ -3,7 +3,8 @@
 //! backend together and records failures as rows.
 //!
 //! Cases are independent and each owns its film backend, so they run in parallel (rayon)
-//! and every case's numbers are the same whatever the thread count.
+//! and every case's numbers are the same whatever the thread count. Writing results in
+//! parts, resuming and sharding are `sweep`'s; this module turns outcomes into rows.
 
 use crate::backend::{make_backend, FilmProblem, SolverKind};
 use crate::bearing::JournalState;
@@ -210,33 +211,96 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
     CaseOutcome { case: case.clone(), result, wall_s: t0.elapsed().as_secs_f64(), fields, injector_trace }
 }
 
-/// Runs all cases (in parallel on the CPU; one after the other when the film runs on the GPU).
+/// Runs `cases` (in parallel on the CPU; one after the other when the film runs on the GPU)
+/// and hands each outcome to `sink` on the calling thread as it finishes, in finishing
+/// order. An error from `sink` stops the cases not yet started and is returned.
+pub fn run_cases<E: Send>(study: &Study, cases: &[Case], mut sink: impl FnMut(CaseOutcome) -> Result<(), E>) -> Result<(), E> {
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let (tx, rx) = std::sync::mpsc::channel::<CaseOutcome>();
+    std::thread::scope(|s| {
+        let stop = &stop;
+        s.spawn(move || {
+            let one = |tx: &mut std::sync::mpsc::Sender<CaseOutcome>, c: &Case| {
+                if !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                    // The receiver only goes away after an error; the outcome is then unwanted.
+                    let _ = tx.send(run_case(study, c));
+                }
+            };
+            if study.film.solver == SolverKind::Gpu {
+                let mut tx = tx;
+                cases.iter().for_each(|c| one(&mut tx, c));
+            } else {
+                cases.par_iter().for_each_with(tx, one);
+            }
+        });
+        let mut err = None;
+        for o in rx {
+            if err.is_none() {
+                if let Err(e) = sink(o) {
+                    err = Some(e);
+                    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+                }
+            }
+        }
+        err.map_or(Ok(()), Err)
+    })
+}
+
+/// Runs all cases in memory (no files) and returns their outcomes by candidate_id, with the
+/// same progress reporting as `oilfilm run` (`sweep::Progress`).
 pub fn run_all(study: &Study) -> Vec<CaseOutcome> {
     let cs = cases(study);
-    let n = cs.len();
-    let done = std::sync::atomic::AtomicUsize::new(0);
-    let t0 = Instant::now();
-    // One log line per finished case (with ETA): readable in CI and Slurm logs alike.
-    let one = |c: &Case| {
-        let o = run_case(study, c);
-        let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-        let el = t0.elapsed().as_secs_f64();
-        let eta = el / k as f64 * (n - k) as f64;
-        let st = match &o.result {
-            Ok(_) => "ok".to_string(),
-            Err(e) => format!("failed: {e}"),
-        };
-        tracing::info!(target: "oilfilm", "[{k}/{n}] {}: {st} ({:.1} s; elapsed {:.0} s, ETA {:.0} s)", c.label, o.wall_s, el, eta);
-        if !tracing::enabled!(tracing::Level::INFO) {
-            eprintln!("[{k}/{n}] {}: {st} ({:.1} s; elapsed {el:.0} s, ETA {eta:.0} s)", c.label, o.wall_s);
-        }
-        o
-    };
-    if study.film.solver == SolverKind::Gpu {
-        cs.iter().map(one).collect()
-    } else {
-        cs.par_iter().map(one).collect()
+    let mut progress = crate::sweep::Progress::new(cs.len(), 10.0, "");
+    let mut out = Vec::with_capacity(cs.len());
+    let r: Result<(), std::convert::Infallible> = run_cases(study, &cs, |o| {
+        progress.finished(&o);
+        out.push(o);
+        Ok(())
+    });
+    r.unwrap_or_else(|e| match e {});
+    progress.finish();
+    out.sort_by_key(|o| o.case.candidate_id);
+    out
+}
+
+/// Which film backend a study's cases run on: `cpu-sor`, `cpu-lu`, `gpu <adapter name>`
+/// (`gpu` when no adapter can be named), `closed-form-short` / `closed-form-long`.
+pub fn backend_label(study: &Study) -> String {
+    match study.film.model {
+        FilmModel::Finite => match study.film.solver {
+            SolverKind::Sor => "cpu-sor".into(),
+            SolverKind::Lu => "cpu-lu".into(),
+            SolverKind::Gpu => match crate::gpu::auto() {
+                Ok(a) => format!("gpu {}", a.name),
+                Err(_) => "gpu".into(),
+            },
+        },
+        FilmModel::Short => "closed-form-short".into(),
+        FilmModel::Long => "closed-form-long".into(),
     }
+}
+
+/// A case's summary row as a part stores it: [`summary_row`] plus the `backend` column;
+/// the derived columns (power saving, rank) come at union time (`sweep::derive`).
+pub fn raw_summary_row(study: &Study, o: &CaseOutcome, backend: &str) -> Row {
+    let mut r = summary_row(study, o);
+    r.set("backend", backend);
+    r
+}
+
+/// Long-format rows of a case's saved pressure fields (fields.parquet).
+pub fn field_rows(o: &CaseOutcome) -> Vec<Row> {
+    let mut rows = vec![];
+    for (w, th, z, p) in &o.fields {
+        for (k, zk) in z.iter().enumerate() {
+            for (j, tj) in th.iter().enumerate() {
+                let mut r = Row::new();
+                r.set("candidate_id", o.case.candidate_id).set("crank_deg", *w).set("theta_deg", *tj).set("z_mm", *zk).set("p_mpa", p[k * th.len() + j]);
+                rows.push(r);
+            }
+        }
+    }
+    rows
 }
 
 /// Summary row of a case (thesis crank angle θc in the angle columns).
@@ -320,38 +384,31 @@ pub fn timeseries_rows(study: &Study, o: &CaseOutcome) -> Vec<Row> {
         .collect()
 }
 
-/// Writes `summary.parquet` and `timeseries.parquet` into `out`.
+/// Writes `summary.parquet` (derived columns and `rank` included, see `sweep`),
+/// `timeseries.parquet` (the best `timeseries_top_k`, or all) and `fields.parquet` of
+/// in-memory outcomes into `out` — the tables `oilfilm run` merges from its parts.
 pub fn write_results(study: &Study, outcomes: &[CaseOutcome], out: &Path) -> Result<(), ResultsError> {
     std::fs::create_dir_all(out).map_err(|source| ResultsError::Io { path: out.to_path_buf(), source })?;
-    let meta = vec![
-        ("oilfilm_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
-        ("study_name".to_string(), study.study.name.clone()),
-        ("study_hash".to_string(), study.hash()),
-        ("study_toml".to_string(), study.source.as_ref().map(|s| s.1.clone()).unwrap_or_default()),
-    ];
-    let mut rows: Vec<Row> = outcomes.iter().map(|o| summary_row(study, o)).collect();
-    // Power-saving columns only where there are designs to compare with a baseline.
-    if study.hybrid.is_some() {
-        add_power_saving(&mut rows);
-    }
-    write_parquet(&out.join("summary.parquet"), &mut to_frame(&rows)?, &meta)?;
+    let backend = backend_label(study);
+    let meta = crate::sweep::metadata(study, &backend, crate::sweep::Shard::default());
+    let mut rows: Vec<Row> = outcomes.iter().map(|o| raw_summary_row(study, o, &backend)).collect();
+    crate::sweep::derive(study, &mut rows);
+    write_parquet(&out.join("summary.parquet"), &mut crate::sweep::summary_frame(&rows)?, &meta)?;
     if study.output.timeseries {
-        let ts: Vec<Row> = outcomes.iter().flat_map(|o| timeseries_rows(study, o)).collect();
+        let keep = |o: &CaseOutcome| match study.output.timeseries_top_k {
+            None => true,
+            Some(k) => rows.iter().any(|r| {
+                r.get("candidate_id") == Some(&crate::results::Value::I64(o.case.candidate_id as i64))
+                    && matches!(r.get("rank"), Some(crate::results::Value::I64(n)) if (*n as usize) <= k)
+            }),
+        };
+        let mut sorted: Vec<&CaseOutcome> = outcomes.iter().filter(|o| keep(o)).collect();
+        sorted.sort_by_key(|o| o.case.candidate_id);
+        let ts: Vec<Row> = sorted.iter().flat_map(|o| timeseries_rows(study, o)).collect();
         write_parquet(&out.join("timeseries.parquet"), &mut to_frame(&ts)?, &meta)?;
     }
     if !study.output.pressure_fields_deg.is_empty() {
-        let mut rows = vec![];
-        for o in outcomes {
-            for (w, th, z, p) in &o.fields {
-                for (k, zk) in z.iter().enumerate() {
-                    for (j, tj) in th.iter().enumerate() {
-                        let mut r = Row::new();
-                        r.set("candidate_id", o.case.candidate_id).set("crank_deg", *w).set("theta_deg", *tj).set("z_mm", *zk).set("p_mpa", p[k * th.len() + j]);
-                        rows.push(r);
-                    }
-                }
-            }
-        }
+        let rows: Vec<Row> = outcomes.iter().flat_map(field_rows).collect();
         write_parquet(&out.join("fields.parquet"), &mut to_frame(&rows)?, &meta)?;
     }
     Ok(())

@@ -320,6 +320,11 @@ pub struct OutputSection {
     /// 90×21 field per angle and candidate is 1890 rows.
     #[serde(default)]
     pub pressure_fields_deg: Vec<f64>,
+    /// Keep the timeseries of the best K candidates only (by `rank`) in the merged
+    /// timeseries.parquet. Default: all — a large sweep's timeseries (720 rows per candidate)
+    /// outgrows its summary by three orders of magnitude, so big sweeps set this.
+    #[serde(default)]
+    pub timeseries_top_k: Option<usize>,
 }
 
 fn yes() -> bool {
@@ -328,7 +333,7 @@ fn yes() -> bool {
 
 impl Default for OutputSection {
     fn default() -> Self {
-        OutputSection { timeseries: true, pressure_fields_deg: vec![] }
+        OutputSection { timeseries: true, pressure_fields_deg: vec![], timeseries_top_k: None }
     }
 }
 
@@ -415,6 +420,9 @@ impl Study {
         }
         if !(i.corrector_tol > 0.0 && i.corrector_tol < 1.0) {
             return Err(range("integration.corrector_tol", i.corrector_tol.to_string(), "0 < corrector_tol < 1"));
+        }
+        if self.output.timeseries_top_k == Some(0) {
+            return Err(range("output.timeseries_top_k", "0".into(), "timeseries_top_k ≥ 1 (omit it to keep every candidate's timeseries)"));
         }
         let p = &self.film.solver_params;
         if !(p.tolerance > 0.0 && p.tolerance < 1.0) {

@@ -1,0 +1,212 @@
+//! Nothing lost: a sweep killed with SIGKILL and resumed equals an uninterrupted one, shards
+//! merged equal a single run, and ranking reads un-merged parts correctly.
+use polars::prelude::*;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Compressor, two speeds × (conventional + 2 layouts × 3 constant pressures) = 14
+/// candidates on a coarse grid: ~0.1–1 s each. The conventional baselines are candidates 0
+/// and 7, which land in different shards of three.
+const STUDY: &str = r#"
+[study]
+name = "sweep"
+[machine]
+preset = "compressor"
+speed_rpm = [2400, 2980]
+[bearing]
+radius_m = 0.008
+width_m = 0.012
+clearance_m = 15e-6
+viscosity_pa_s = 0.005
+[film]
+grid = "36x9"
+[integration]
+steps_per_cycle = 180
+[hybrid]
+land_ratio = 0.2
+orifice_diameter_m = 1.5e-3
+orifice_length_m = 20e-3
+layouts = [ { name = "a", angles_deg = [180] }, { name = "b", angles_deg = [90, 270] } ]
+rules = [ { kind = "constant", p_mpa = 1.0 }, { kind = "constant", p_mpa = 2.0 }, { kind = "constant", p_mpa = 3.0 } ]
+"#;
+const N: usize = 14;
+
+fn dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("oilfilm-sweep-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn study_file(d: &Path, text: &str) -> PathBuf {
+    let p = d.join("sweep.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn oilfilm(args: &[&str], envs: &[(&str, &str)]) -> std::process::Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_oilfilm"));
+    c.args(args);
+    for k in ["SLURM_ARRAY_TASK_ID", "SLURM_ARRAY_TASK_COUNT", "SLURM_ARRAY_TASK_MIN", "JOB_COMPLETION_INDEX", "OILFILM_SHARD_COUNT"] {
+        c.env_remove(k);
+    }
+    c.envs(envs.iter().copied());
+    let o = c.output().unwrap();
+    assert!(o.status.success(), "oilfilm {args:?} failed: {}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
+fn read(p: &Path) -> DataFrame {
+    ParquetReader::new(std::fs::File::open(p).unwrap()).finish().unwrap()
+}
+
+fn summary_parts(out: &Path) -> usize {
+    std::fs::read_dir(out.join("parts")).map(|rd| rd.filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().ends_with(".summary.parquet")).count()).unwrap_or(0)
+}
+
+/// Every column but `wall_s` (a time), compared bit for bit: floats by their bits (NaN
+/// equals NaN), strings and integers exactly.
+fn assert_same(a: &DataFrame, b: &DataFrame, what: &str) {
+    let names = |d: &DataFrame| d.get_column_names().iter().map(|s| s.to_string()).filter(|n| n != "wall_s").collect::<Vec<_>>();
+    assert_eq!(names(a), names(b), "{what}: columns differ");
+    assert_eq!(a.height(), b.height(), "{what}: row counts differ");
+    for n in names(a) {
+        let (x, y) = (a.column(&n).unwrap().as_materialized_series(), b.column(&n).unwrap().as_materialized_series());
+        assert_eq!(x.dtype(), y.dtype(), "{what}: {n} types differ");
+        if let Ok(xf) = x.f64() {
+            let bits = |c: &Float64Chunked| c.iter().map(|v| v.map(f64::to_bits)).collect::<Vec<_>>();
+            assert_eq!(bits(xf), bits(y.f64().unwrap()), "{what}: column {n} differs");
+        } else {
+            assert!(x.equals_missing(y), "{what}: column {n} differs:\n{x}\n{y}");
+        }
+    }
+}
+
+fn ids(df: &DataFrame) -> Vec<i64> {
+    df.column("candidate_id").unwrap().i64().unwrap().into_no_null_iter().collect()
+}
+
+/// The reference: one uninterrupted run on one thread.
+fn reference(tag: &str) -> PathBuf {
+    let d = dir(tag);
+    let st = study_file(&d, STUDY);
+    let out = d.join("out");
+    oilfilm(&["run", st.to_str().unwrap(), "--out", out.to_str().unwrap()], &[("RAYON_NUM_THREADS", "1")]);
+    out
+}
+
+#[test]
+fn killed_sweep_resumes_to_the_uninterrupted_result() {
+    let refd = reference("ref-kill");
+    let rs = read(&refd.join("summary.parquet"));
+    assert_eq!(rs.height(), N);
+    assert_eq!(ids(&rs), (0..N as i64).collect::<Vec<_>>());
+    for c in ["rank", "backend", "status", "error", "power_saving_w", "wall_s"] {
+        assert!(rs.column(c).is_ok(), "summary lacks {c}");
+    }
+    // Rank 1 is the best power saving; ranks are 1..=ok rows.
+    let ps: Vec<f64> = rs.column("power_saving_w").unwrap().f64().unwrap().into_no_null_iter().collect();
+    let rank: Vec<Option<i64>> = rs.column("rank").unwrap().i64().unwrap().iter().collect();
+    let best = (0..N).max_by(|&i, &j| ps[i].total_cmp(&ps[j])).unwrap();
+    assert_eq!(rank[best], Some(1), "{rs}");
+    assert_eq!(rs.column("backend").unwrap().str().unwrap().get(0), Some("cpu-sor"));
+
+    // Killed part-way with SIGKILL: flush after every candidate, two threads.
+    let d = dir("kill");
+    let st = study_file(&d, STUDY);
+    let out = d.join("out");
+    let run = |resume: bool| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_oilfilm"));
+        c.args(["run", st.to_str().unwrap(), "--out", out.to_str().unwrap(), "--flush-s", "0"]).env("RAYON_NUM_THREADS", "2").stdout(Stdio::null()).stderr(Stdio::piped());
+        if resume {
+            c.arg("--resume");
+        }
+        c
+    };
+    let mut child = run(false).spawn().unwrap();
+    let t0 = Instant::now();
+    while summary_parts(&out) < 3 {
+        assert!(t0.elapsed() < Duration::from_secs(120), "no parts after 120 s");
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before it could be killed");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let before = summary_parts(&out);
+    assert!(before < N, "the kill came too late to test anything ({before} parts)");
+    assert!(!out.join("summary.parquet").exists());
+    // Un-merged parts already rank (the derived columns come from the union).
+    let lf = oilfilm::results::scan_summaries(&[out.clone()]).unwrap();
+    let partial = lf.collect().unwrap();
+    assert_eq!(partial.height(), before, "{partial}");
+
+    let o = run(true).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains(&format!("resume: {before} of {N} candidates already in")), "{err}");
+    let s = read(&out.join("summary.parquet"));
+    assert_same(&rs, &s, "summary, killed + resumed vs uninterrupted");
+    assert_same(&read(&refd.join("timeseries.parquet")), &read(&out.join("timeseries.parquet")), "timeseries");
+
+    // Resuming a finished run runs nothing and changes nothing.
+    let o = run(true).output().unwrap();
+    assert!(String::from_utf8_lossy(&o.stderr).contains(&format!("resume: {N} of {N} candidates already in")));
+    assert_same(&rs, &read(&out.join("summary.parquet")), "summary after a second resume");
+
+    // A different study in the same directory is refused by --resume, with the reason.
+    std::fs::write(&st, STUDY.replace("p_mpa = 3.0", "p_mpa = 3.5")).unwrap();
+    let o = run(true).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("results of another study"), "{err}");
+}
+
+#[test]
+fn three_shards_merged_equal_a_single_run() {
+    let refd = reference("ref-shard");
+    let rs = read(&refd.join("summary.parquet"));
+    let d = dir("shard");
+    let st = study_file(&d, STUDY);
+    let out = d.join("out");
+    let o = out.to_str().unwrap();
+    // Shard 0 from the flag, 1 from Slurm's variables, 2 from a Kubernetes Indexed Job's.
+    oilfilm(&["run", st.to_str().unwrap(), "--out", o, "--shard", "0/3"], &[]);
+    assert!(!out.join("summary.parquet").exists(), "a shard must not write the merged summary");
+    oilfilm(&["run", st.to_str().unwrap(), "--out", o], &[("SLURM_ARRAY_TASK_ID", "1"), ("SLURM_ARRAY_TASK_COUNT", "3")]);
+    // Incomplete: merge refuses and names what is missing.
+    let bad = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["merge", o]).output().unwrap();
+    let e = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success() && e.contains("10 of 14 candidates present, missing candidate_id 2, 5, 8, 11"), "{e}");
+    oilfilm(&["run", st.to_str().unwrap(), "--out", o], &[("JOB_COMPLETION_INDEX", "2"), ("OILFILM_SHARD_COUNT", "3")]);
+    // `rank` on the un-merged parts: the same order as the single run's ranking.
+    let ranked = |p: &Path| {
+        let lf = oilfilm::results::scan_summaries(&[p.to_path_buf()]).unwrap();
+        ids(&oilfilm::results::rank(lf, "power_saving_w", false, Some("status == ok"), None).unwrap())
+    };
+    assert_eq!(ranked(&out), ranked(&refd));
+    let m = oilfilm(&["merge", o], &[]);
+    assert!(String::from_utf8_lossy(&m.stdout).contains("14 candidates"));
+    assert_same(&rs, &read(&out.join("summary.parquet")), "summary, 3 shards merged vs single run");
+    assert_same(&read(&refd.join("timeseries.parquet")), &read(&out.join("timeseries.parquet")), "timeseries");
+    let cli = String::from_utf8_lossy(&oilfilm(&["rank", o, "--top", "3"], &[]).stdout).to_string();
+    assert!(cli.contains("shape: (3,"), "{cli}");
+}
+
+#[test]
+fn timeseries_top_k_keeps_the_best_candidates_only() {
+    let d = dir("topk");
+    let st = study_file(&d, &STUDY.replace("[integration]", "[output]\ntimeseries_top_k = 2\n[integration]").replace("speed_rpm = [2400, 2980]", "speed_rpm = 2980"));
+    let out = d.join("out");
+    oilfilm(&["run", st.to_str().unwrap(), "--out", out.to_str().unwrap()], &[]);
+    let s = read(&out.join("summary.parquet"));
+    let rank = s.column("rank").unwrap().i64().unwrap();
+    let best: Vec<i64> = ids(&s).into_iter().zip(rank.iter()).filter(|(_, r)| r.is_some_and(|r| r <= 2)).map(|(i, _)| i).collect();
+    assert_eq!(best.len(), 2);
+    let t = read(&out.join("timeseries.parquet"));
+    let mut tid = ids(&t);
+    tid.dedup();
+    let mut best_sorted = best.clone();
+    best_sorted.sort();
+    assert_eq!(tid, best_sorted);
+    assert_eq!(t.height(), 2 * 180);
+}
