@@ -36,3 +36,4 @@ pub mod results;
 pub mod runner;
 pub mod scheduler;
 pub mod study;
+pub mod sweep;
