@@ -132,7 +132,9 @@ pub fn write_parquet(path: &Path, df: &mut DataFrame, metadata: &[(String, Strin
     let io = |source| ResultsError::Io { path: tmp.clone(), source };
     let f = File::create(&tmp).map_err(io)?;
     ParquetWriter::new(f)
-        .with_key_value_metadata(Some(KeyValueMetadata::from_static(metadata.to_vec())))
+        // Never pass on a copied `ARROW:schema`: the reader trusts it over the file's own
+        // columns (a timeseries written with a summary's metadata read back as the summary).
+        .with_key_value_metadata(Some(KeyValueMetadata::from_static(metadata.iter().filter(|(k, _)| !is_writer_key(k)).cloned().collect())))
         .finish(df)
         .map_err(|source| ResultsError::Polars { path: tmp.clone(), source })?;
     std::fs::rename(&tmp, path).map_err(|source| ResultsError::Io { path: path.to_path_buf(), source })?;
@@ -150,7 +152,12 @@ pub fn parquet_metadata(path: &Path) -> Result<Vec<(String, String)>, ResultsErr
     let f = File::open(path).map_err(|source| ResultsError::Io { path: path.to_path_buf(), source })?;
     let mut r = ParquetReader::new(f);
     let md = r.get_metadata().map_err(|source| ResultsError::Polars { path: path.to_path_buf(), source })?;
-    Ok(md.key_value_metadata().iter().flatten().map(|kv| (kv.key.clone(), kv.value.clone().unwrap_or_default())).collect())
+    Ok(md.key_value_metadata().iter().flatten().filter(|kv| !is_writer_key(&kv.key)).map(|kv| (kv.key.clone(), kv.value.clone().unwrap_or_default())).collect())
+}
+
+/// Metadata keys the Parquet writer owns (the Arrow schema of the file itself).
+fn is_writer_key(k: &str) -> bool {
+    k == "ARROW:schema"
 }
 
 /// The rows of a frame (the inverse of [`to_frame`]): integer columns become `I64`, float
