@@ -492,10 +492,13 @@ pub fn summary_row(study: &Study, o: &CaseOutcome) -> Row {
         }
         Err(e) => {
             r.set("status", "failed").set("error", e.as_str());
-            for k in ["h_min_um", "h_min_crank_deg", "p_max_mpa", "p_max_crank_deg", "film_force_max_n", "friction_power_w", "vrms_mm_s", "injection_power_w", "injection_flow_lpm"] {
+            // Same columns in the same order as a successful row: tables built from
+            // rows take the column order of their first row, failed or not.
+            for k in ["h_min_um", "h_min_crank_deg", "p_max_mpa", "p_max_crank_deg", "film_force_max_n", "friction_power_w", "vrms_mm_s"] {
                 r.set(k, f64::NAN);
             }
             r.set("cycles", 0usize).set("film_solves", 0usize);
+            r.set("injection_power_w", f64::NAN).set("injection_flow_lpm", f64::NAN);
         }
     }
     r.set("wall_s", o.wall_s);

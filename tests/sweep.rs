@@ -108,7 +108,9 @@ fn killed_sweep_resumes_to_the_uninterrupted_result() {
     // Rank 1 is the best power saving; ranks are 1..=ok rows.
     let ps: Vec<f64> = rs.column("power_saving_w").unwrap().f64().unwrap().into_no_null_iter().collect();
     let rank: Vec<Option<i64>> = rs.column("rank").unwrap().i64().unwrap().iter().collect();
-    let best = (0..N).max_by(|&i, &j| ps[i].total_cmp(&ps[j])).unwrap();
+    // Failed rows have NaN savings (and no rank): the best is among the finite ones.
+    // Ties (the two baselines save 0 W) go to the lower candidate_id.
+    let best = (0..N).filter(|&i| ps[i].is_finite()).fold(None, |b: Option<usize>, i| match b { Some(j) if ps[j] >= ps[i] => Some(j), _ => Some(i) }).unwrap();
     assert_eq!(rank[best], Some(1), "{rs}");
     assert_eq!(rs.column("backend").unwrap().str().unwrap().get(0), Some("cpu-sor"));
 
