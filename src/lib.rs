@@ -29,6 +29,7 @@ pub mod injector;
 pub mod loads;
 pub mod mechanism;
 pub mod cycle;
+pub mod flexible;
 pub mod rotor;
 pub mod plot;
 pub mod results;

@@ -39,6 +39,9 @@ pub struct CaseOutcome {
     /// Injector signals per step of the final cycle (mechanism deg → per row: needle lift m,
     /// piezo displacement m), when an injector model runs.
     pub injector_trace: std::collections::HashMap<u64, Vec<(f64, f64)>>,
+    /// Case III (`[rotor]` studies): both bearings and the crank tilts; `result` then holds
+    /// the upper bearing's cycle.
+    pub flexible: Option<std::sync::Arc<crate::flexible::FlexibleResult>>,
 }
 
 pub fn cases(study: &Study) -> Vec<Case> {
@@ -56,6 +59,8 @@ pub fn cases(study: &Study) -> Vec<Case> {
                 };
                 let inj = if d.injection == "prescribed" || d.injection == "none" { String::new() } else { format!(" {}", d.injection) };
                 format!("{} {}{p}{inj} {} rpm", d.layout, d.rule, speed_rpm)
+            } else if study.rotor.is_some() {
+                format!("{} {} rpm", d.layout, speed_rpm)
             } else {
                 format!("{} {} rpm", study.study.name, speed_rpm)
             };
@@ -68,6 +73,12 @@ pub fn cases(study: &Study) -> Vec<Case> {
 /// Runs one case to its periodic orbit.
 pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
     let t0 = Instant::now();
+    if crate::flexible::is_case_iii(study, &case.design) {
+        let r = crate::flexible::run_study_case(study, case.speed_rpm);
+        let result = r.as_ref().map(|f| f.upper()).map_err(|e| e.clone());
+        let flexible = r.ok().map(std::sync::Arc::new);
+        return CaseOutcome { case: case.clone(), result, wall_s: t0.elapsed().as_secs_f64(), fields: vec![], injector_trace: Default::default(), flexible };
+    }
     let mut fields: Vec<(f64, Vec<f64>, Vec<f64>, Vec<f64>)> = vec![];
     let mut injector_trace: std::collections::HashMap<u64, Vec<(f64, f64)>> = Default::default();
     let result = (|| -> Result<CycleResult, String> {
@@ -207,7 +218,7 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
     if result.is_err() {
         fields.clear();
     }
-    CaseOutcome { case: case.clone(), result, wall_s: t0.elapsed().as_secs_f64(), fields, injector_trace }
+    CaseOutcome { case: case.clone(), result, wall_s: t0.elapsed().as_secs_f64(), fields, injector_trace, flexible: None }
 }
 
 /// Runs all cases (in parallel on the CPU; one after the other when the film runs on the GPU).
@@ -273,6 +284,9 @@ pub fn summary_row(study: &Study, o: &CaseOutcome) -> Row {
             r.set("cycles", 0usize).set("film_solves", 0usize);
         }
     }
+    if study.rotor.is_some() {
+        crate::flexible::summary_columns(&mut r, o.result.as_ref().ok().filter(|_| o.flexible.is_none()), o.flexible.as_deref());
+    }
     r.set("wall_s", o.wall_s);
     r
 }
@@ -284,7 +298,8 @@ pub fn timeseries_rows(study: &Study, o: &CaseOutcome) -> Vec<Row> {
     let off = study.theta_c_offset_deg();
     c.samples
         .iter()
-        .map(|s| {
+        .enumerate()
+        .map(|(i, s)| {
             let mut r = Row::new();
             r.set("candidate_id", o.case.candidate_id)
                 .set("crank_deg", (s.crank_deg + off).rem_euclid(cycle))
@@ -314,6 +329,9 @@ pub fn timeseries_rows(study: &Study, o: &CaseOutcome) -> Vec<Row> {
                 let p = s.film.p_inj_pa.get(2 * row).copied().unwrap_or(f64::NAN);
                 let q: f64 = s.film.q_inj_m3_s.iter().skip(2 * row).take(2).sum();
                 r.set(&format!("p_inj_mpa_{row}"), p * 1e-6).set(&format!("q_inj_lpm_{row}"), q * 6e4);
+            }
+            if study.rotor.is_some() {
+                crate::flexible::timeseries_columns(&mut r, i, Some(c).filter(|_| o.flexible.is_none()), o.flexible.as_deref());
             }
             r
         })

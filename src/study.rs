@@ -347,6 +347,10 @@ pub struct Study {
     /// Hybrid designs; absent: the conventional bearing only.
     #[serde(default)]
     pub hybrid: Option<HybridSection>,
+    /// Flexible crankshaft (case III, `crate::flexible`): runs case II and/or case III of
+    /// the machine side by side; absent: case II only.
+    #[serde(default)]
+    pub rotor: Option<crate::flexible::RotorSection>,
     /// Where the study came from and its text (for result metadata).
     #[serde(skip)]
     pub source: Option<(PathBuf, String)>,
@@ -442,6 +446,15 @@ impl Study {
                 self.hybrid_bearing(d).validate().map_err(|e| StudyError::Parse { file: file.to_string(), message: format!("hybrid design '{}': {e}", d.layout) })?;
             }
         }
+        if let Some(r) = &self.rotor {
+            r.validate().map_err(|(field, value, allowed)| range(&field, value, &allowed))?;
+            if self.hybrid.is_some() {
+                return Err(range("rotor", "[rotor] with [hybrid]".into(), "a [rotor] study runs conventional bearings only (no [hybrid])"));
+            }
+            if self.machine.speed_control != SpeedControl::Prescribed {
+                return Err(range("machine.speed_control", "\"drive\"".into(), "\"prescribed\" (case III runs at a prescribed crank speed)"));
+            }
+        }
         if self.machine.speed_control == SpeedControl::Drive && self.mechanism().drive == crate::mechanism::Drive::ConstantSpeed {
             return Err(range(
                 "machine.speed_control",
@@ -460,9 +473,10 @@ impl Study {
 
     /// All designs of the study (the conventional bearing alone without `[hybrid]`).
     pub fn designs(&self) -> Vec<Design> {
-        match &self.hybrid {
-            Some(h) => h.designs().unwrap_or_default(),
-            None => vec![Design::conventional()],
+        match (&self.hybrid, &self.rotor) {
+            (Some(h), _) => h.designs().unwrap_or_default(),
+            (None, Some(r)) => r.cases.iter().map(|&c| crate::flexible::design(c)).collect(),
+            (None, None) => vec![Design::conventional()],
         }
     }
 
