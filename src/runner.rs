@@ -12,7 +12,8 @@ use crate::cycle::{run_cycle, CycleResult};
 use crate::grid::Grid;
 use crate::mechanism::Drive;
 use crate::reynolds::{FilmError, FilmOptions};
-use crate::results::{to_frame, write_parquet, ResultsError, Row};
+use crate::results::{to_frame, write_parquet, ResultsError, Row, Value};
+use std::sync::Arc;
 use crate::injection::RuleInput;
 use crate::study::{Design, Study};
 use rayon::prelude::*;
@@ -26,6 +27,14 @@ pub struct Case {
     pub label: String,
     pub speed_rpm: f64,
     pub design: Design,
+    /// The candidate's own study when a `[sweep]` made it (run and tabulated with it);
+    /// `None`: the study the case came from.
+    pub study: Option<Arc<Study>>,
+    /// Swept parameter values, one summary column each (unit in the name).
+    pub params: Vec<(String, Value)>,
+    /// Key of the machine (`Study::machine_key`): the power-saving columns compare each
+    /// case with the conventional baseline of the same key and speed.
+    pub machine_key: String,
 }
 
 /// What a case produced.
@@ -44,35 +53,120 @@ pub struct CaseOutcome {
     pub flexible: Option<std::sync::Arc<crate::flexible::FlexibleResult>>,
 }
 
+/// The label of a design at a speed (as the tables and progress lines show it).
+fn case_label(study: &Study, d: &Design, speed_rpm: f64) -> String {
+    if study.hybrid.is_some() {
+        let p = if d.rows.is_empty() {
+            String::new()
+        } else if d.p_low_mpa > 0.0 && d.p_low_mpa != d.p_high_mpa {
+            format!(" {}/{} MPa", d.p_high_mpa, d.p_low_mpa)
+        } else {
+            format!(" {} MPa", d.p_high_mpa)
+        };
+        let inj = if d.injection == "prescribed" || d.injection == "none" { String::new() } else { format!(" {}", d.injection) };
+        format!("{} {}{p}{inj} {} rpm", d.layout, d.rule, speed_rpm)
+    } else if study.rotor.is_some() {
+        format!("{} {} rpm", d.layout, speed_rpm)
+    } else {
+        format!("{} {} rpm", study.study.name, speed_rpm)
+    }
+}
+
+/// Every case of a study. Without `[sweep]`: speeds × designs (conventional first when
+/// included). With `[sweep]`: first one conventional baseline per distinct machine and
+/// speed (when `[hybrid]` includes the conventional bearing), then every candidate's
+/// speeds × hybrid designs; `candidate_id` numbers them in that order.
 pub fn cases(study: &Study) -> Vec<Case> {
+    if let Some(d) = &study.design {
+        return sweep_cases(study, d);
+    }
     let designs = study.designs();
+    let key = study.machine_key();
     let mut out = vec![];
     for speed_rpm in study.machine.speed_rpm.values() {
         for d in &designs {
-            let label = if study.hybrid.is_some() {
-                let p = if d.rows.is_empty() {
-                    String::new()
-                } else if d.p_low_mpa > 0.0 && d.p_low_mpa != d.p_high_mpa {
-                    format!(" {}/{} MPa", d.p_high_mpa, d.p_low_mpa)
-                } else {
-                    format!(" {} MPa", d.p_high_mpa)
-                };
-                let inj = if d.injection == "prescribed" || d.injection == "none" { String::new() } else { format!(" {}", d.injection) };
-                format!("{} {}{p}{inj} {} rpm", d.layout, d.rule, speed_rpm)
-            } else if study.rotor.is_some() {
-                format!("{} {} rpm", d.layout, speed_rpm)
-            } else {
-                format!("{} {} rpm", study.study.name, speed_rpm)
-            };
-            out.push(Case { candidate_id: out.len(), label, speed_rpm, design: d.clone() });
+            let label = case_label(study, d, speed_rpm);
+            out.push(Case { candidate_id: out.len(), label, speed_rpm, design: d.clone(), study: None, params: vec![], machine_key: key.clone() });
         }
     }
     out
 }
 
-/// Runs one case to its periodic orbit.
+fn sweep_cases(study: &Study, d: &crate::design::ResolvedDesign) -> Vec<Case> {
+    let with_baseline = study.hybrid.as_ref().is_some_and(|h| h.include_conventional);
+    let (mut baselines, mut out): (Vec<Case>, Vec<Case>) = (vec![], vec![]);
+    let fmt = |v: &Value| match v {
+        Value::F64(x) => format!("{x}"),
+        Value::I64(x) => format!("{x}"),
+        Value::Str(s) => s.clone(),
+    };
+    for c in &d.candidates {
+        let cs = Arc::new(d.candidate_study(study, c));
+        let params = d.columns(c, false);
+        let machine = d.columns(c, true);
+        // Label suffix: the machine parameters, and the hybrid settings the design label
+        // does not show (land ratio, orifice size…).
+        let suffix: String = d
+            .params
+            .iter()
+            .zip(&params)
+            .filter(|(p, _)| !p.design_level || p.name.contains('.') || matches!(p.name.as_str(), "land_ratio" | "orifice_diameter_m" | "orifice_length_m"))
+            .filter(|(p, _)| p.column != "speed_rpm")
+            .map(|(p, (_, v))| format!(" {}={}", p.column, fmt(v)))
+            .collect();
+        let msuffix: String = d.params.iter().zip(&machine).filter(|(p, _)| !p.design_level && p.column != "speed_rpm").map(|(p, (_, v))| format!(" {}={}", p.column, fmt(v))).collect();
+        let designs: Vec<Design> = cs.designs().into_iter().filter(|x| cs.hybrid.is_none() || !x.rows.is_empty()).collect();
+        for speed_rpm in cs.machine.speed_rpm.values() {
+            if with_baseline && cs.hybrid.is_some() && !baselines.iter().any(|b| b.machine_key == c.machine_key && b.speed_rpm == speed_rpm) {
+                let conv = Design::conventional();
+                let label = format!("{}{msuffix}", case_label(&cs, &conv, speed_rpm));
+                baselines.push(Case { candidate_id: 0, label, speed_rpm, design: conv, study: Some(cs.clone()), params: machine.clone(), machine_key: c.machine_key.clone() });
+            }
+            for des in &designs {
+                let label = format!("{}{suffix}", case_label(&cs, des, speed_rpm));
+                out.push(Case { candidate_id: 0, label, speed_rpm, design: des.clone(), study: Some(cs.clone()), params: params.clone(), machine_key: c.machine_key.clone() });
+            }
+        }
+    }
+    baselines.extend(out);
+    for (i, c) in baselines.iter_mut().enumerate() {
+        c.candidate_id = i;
+    }
+    baselines
+}
+
+/// A case's finite-film solver: one grid, one warm start (the problem's `slot` is the
+/// solver's business).
+pub trait CaseFilm {
+    fn solve(&mut self, problem: &FilmProblem<'_>) -> Result<crate::film::FilmResult, FilmError>;
+    /// The last solve's pressure field (Pa, `k·Nθ + j`).
+    fn pressure_field(&mut self) -> Option<Vec<f64>>;
+}
+
+/// A backend of the case's own, slot 0.
+pub struct OwnBackend(pub Box<dyn crate::backend::FilmBackend>);
+
+impl CaseFilm for OwnBackend {
+    fn solve(&mut self, problem: &FilmProblem<'_>) -> Result<crate::film::FilmResult, FilmError> {
+        self.0.solve_batch(&[FilmProblem { slot: 0, ..*problem }]).pop().expect("one result per problem")
+    }
+    fn pressure_field(&mut self) -> Option<Vec<f64>> {
+        self.0.pressure_field(0)
+    }
+}
+
+/// Runs one case to its periodic orbit with a film backend of its own.
 pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
+    run_case_with(study, case, None)
+}
+
+/// Runs one case to its periodic orbit; its finite-film solves go to `film` (e.g. a
+/// lockstep handle of [`crate::scheduler`]), or to a backend of its own when `None`.
+pub fn run_case_with(study: &Study, case: &Case, film: Option<&mut dyn CaseFilm>) -> CaseOutcome {
+    // A sweep candidate runs with its own study.
+    let study = case.study.as_deref().unwrap_or(study);
     let t0 = Instant::now();
+    let mut film_solver = film;
     if crate::flexible::is_case_iii(study, &case.design) {
         let r = crate::flexible::run_study_case(study, case.speed_rpm);
         let result = r.as_ref().map(|f| f.upper()).map_err(|e| e.clone());
@@ -114,26 +208,32 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
             rows.iter().map(|(_, r)| r.pressure_pa(&input)).collect()
         };
         // Injector dynamics (thesis §5.1.5): one injector per row, advanced once per time step
-        // (at the step's first film call) from the previous step's accepted film — its
-        // orifice conductance G and film pressure P_jb (Eq. 4.16–4.19) — with the drive
-        // sampled at the step midpoint; its P_inj then feeds every film solve of the step.
-        // A staggered coupling: the stiff injector ODE is integrated implicitly inside.
+        // (at the step's first film call, the predictor) with the drive sampled at the step
+        // midpoint; its P_inj then feeds every film solve of the step. The injector sees the
+        // row's outflow as the affine law Q = b·(P_inj − P_eff) linearised at the predictor
+        // state: two film solves (P_inj and P_inj + δ) give the slope b = ∂Q/∂P_inj of the
+        // orifice *and* film in series, and P_eff = P_inj − Q/b. Handing the injector the bare
+        // orifice conductance G with the last film's P_jb instead (Eq. 4.18 as written) makes
+        // the staggered coupling add a spurious capacity G·Δt — 10⁴× the injector's own V/β at
+        // 1° steps — so results drifted with the step; with b (film-limited, ~10³× smaller
+        // than G) the coupling is consistent and converges (tests/hybrid_findings.rs).
         let spec = study.hybrid.as_ref().and_then(|h| h.injector.clone()).filter(|_| case.design.injection != "prescribed" && !rows.is_empty());
         let mut injectors: Vec<Box<dyn crate::injector::Injector + Send>> = match &spec {
             Some(sp) => rows.iter().map(|(_, r)| sp.build(r.max_pressure_pa())).collect::<Result<_, _>>().map_err(|e| format!("injector: {e}"))?,
             None => vec![],
         };
+        let mut settings = study.integration;
+        settings.periodic_injection = !injectors.is_empty();
         let mut inj_step: Option<f64> = None;
         let mut inj_p: Vec<f64> = vec![0.0; rows.len()];
-        let inj_gp: std::cell::RefCell<Vec<(f64, f64)>> = std::cell::RefCell::new(rows
-            .iter()
-            .map(|_| {
-                let h = study.hybrid.as_ref().expect("rows imply [hybrid]");
-                (2.0 * crate::injector::poiseuille_conductance_m3_s_pa(h.orifice_diameter_m, h.orifice_length_m, bearing.viscosity_pa_s), 0.0)
-            })
-            .collect());
+        let mut probes = 0usize;
         let trace = &mut injector_trace;
-        let mut pressures = |deg: f64, s: &JournalState, p_rule: &mut dyn FnMut(f64, &JournalState) -> Vec<f64>| -> Result<Vec<f64>, FilmError> {
+        let row_flow = |f: &crate::film::FilmResult, i: usize| -> f64 { f.q_inj_m3_s.iter().skip(2 * i).take(2).sum() };
+        let mut pressures = |deg: f64,
+                             s: &JournalState,
+                             p_rule: &mut dyn FnMut(f64, &JournalState) -> Vec<f64>,
+                             probe: &mut dyn FnMut(&[f64]) -> Result<crate::film::FilmResult, FilmError>|
+         -> Result<Vec<f64>, FilmError> {
             if injectors.is_empty() {
                 return Ok(p_rule(deg, s));
             }
@@ -145,12 +245,26 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
                 let dt = dd.to_radians() / omega;
                 let mid = deg - 0.5 * dd;
                 let input_rule = RuleInput { crank_deg: (mid + off).rem_euclid(cycle_deg), cycle_deg, attitude_deg: s.y_m.atan2(s.x_m).to_degrees().rem_euclid(360.0), time_s: mid.to_radians() / omega };
+                let base = probe(&inj_p)?;
                 let mut sig = vec![];
-                let gp = inj_gp.borrow();
                 for (i, inj) in injectors.iter_mut().enumerate() {
+                    // δ: 0.1 % of the pressure (≥ 10 kPa) — well inside the film's linear range.
+                    let d = (1e-3 * inj_p[i].abs()).max(1e4);
+                    let mut pp = inj_p.clone();
+                    pp[i] += d;
+                    let q0 = row_flow(&base, i);
+                    let b = (row_flow(&probe(&pp)?, i) - q0) / d;
+                    probes += 2;
+                    let (g, p_eff) = if b.is_finite() && b > 0.0 {
+                        (b, inj_p[i] - q0 / b)
+                    } else {
+                        // No film response (orifice fully cavitated): the bare orifice law.
+                        let g: f64 = base.orifice_conductance_m3_s_pa.iter().skip(2 * i).take(2).sum();
+                        (g, if g > 0.0 { inj_p[i] - q0 / g } else { 0.0 })
+                    };
                     let drive = rows[i].1.injector_drive(&input_rule);
                     let input = crate::injector::InjectorInput::from_drive(prev.to_radians() / omega, drive, (mid + off).rem_euclid(cycle_deg), omega);
-                    let out = inj.step_linear(dt, &input, gp[i].0, gp[i].1).map_err(|e| FilmError::Backend(format!("injector row {i}: {e}")))?;
+                    let out = inj.step_linear(dt, &input, g, p_eff).map_err(|e| FilmError::Backend(format!("injector row {i}: {e}")))?;
                     inj_p[i] = out.p_inj_pa;
                     sig.push((out.needle_lift_m, out.piezo_disp_m));
                 }
@@ -159,32 +273,27 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
             }
             Ok(inj_p.clone())
         };
-        let record = |r: &Result<crate::film::FilmResult, FilmError>| {
-            if let Ok(f) = r {
-                for (i, gp) in inj_gp.borrow_mut().iter_mut().enumerate() {
-                    let g: f64 = f.orifice_conductance_m3_s_pa.iter().skip(2 * i).take(2).sum();
-                    let pj: f64 = f.orifice_conductance_m3_s_pa.iter().zip(&f.p_jb_pa).skip(2 * i).take(2).map(|(g, p)| g * p).sum();
-                    if g > 0.0 {
-                        *gp = (g, pj / g);
-                    }
-                }
-            }
-        };
         match study.film.model {
             FilmModel::Finite => {
                 let grid = Grid::new(bearing, study.grid_spec().map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
-                let mut backend = make_backend(study.film.solver, study.film.solver_params).map_err(|e| e.to_string())?;
+                let mut own;
+                let backend: &mut dyn CaseFilm = match film_solver.take() {
+                    Some(f) => f,
+                    None => {
+                        own = OwnBackend(make_backend(study.film.solver, study.film.solver_params).map_err(|e| e.to_string())?);
+                        &mut own
+                    }
+                };
                 let dth = cycle_deg / study.integration.steps_per_cycle as f64;
                 let want = &study.output.pressure_fields_deg;
                 let theta_deg: Vec<f64> = grid.theta.iter().map(|t| t.to_degrees()).collect();
                 let z_mm: Vec<f64> = grid.z.iter().map(|z| z * 1e3).collect();
                 let fields = &mut fields;
                 let mut film = |deg: f64, s: &JournalState| -> Result<_, FilmError> {
-                    let p = pressures(deg, s, &mut p_inj)?;
-                    let r = backend
-                        .solve_batch(&[FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: &p }])
-                        .pop()
-                        .expect("one result per problem");
+                    let p = pressures(deg, s, &mut p_inj, &mut |pv: &[f64]| {
+                        backend.solve(&FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: pv })
+                    })?;
+                    let r = backend.solve(&FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: &p });
                     // Keep the field of the step nearest each requested angle; the last
                     // solve of a step is its accepted state, and the last cycle overwrites
                     // earlier ones, so the final cycle's field remains.
@@ -192,7 +301,7 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
                     for &w in want {
                         let d = (tc - w).rem_euclid(cycle_deg);
                         if (d.min(cycle_deg - d)) <= 0.5 * dth && r.is_ok() {
-                            if let Some(f) = backend.pressure_field(0) {
+                            if let Some(f) = backend.pressure_field() {
                                 let pm: Vec<f64> = f.iter().map(|v| v * 1e-6).collect();
                                 match fields.iter_mut().find(|e| e.0 == w) {
                                     Some(e) => e.3 = pm,
@@ -201,10 +310,12 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
                             }
                         }
                     }
-                    record(&r);
                     r
                 };
-                run_cycle(&mech, &pressure, case.speed_rpm, &mut film, &study.integration, bearing.clearance_m).map_err(|e| e.to_string())
+                let mut c = run_cycle(&mech, &pressure, case.speed_rpm, &mut film, &settings, bearing.clearance_m).map_err(|e| e.to_string())?;
+                // The injector's linearisation solves are film solves too.
+                c.film_solves += probes;
+                Ok(c)
             }
             m => {
                 if !rows.is_empty() {
@@ -221,15 +332,26 @@ pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
     CaseOutcome { case: case.clone(), result, wall_s: t0.elapsed().as_secs_f64(), fields, injector_trace, flexible: None }
 }
 
-/// Runs all cases (in parallel on the CPU; one after the other when the film runs on the GPU).
+/// Whether this study's cases share one backend in lockstep (see [`crate::scheduler`]).
+pub fn uses_lockstep(study: &Study) -> bool {
+    use crate::study::Schedule;
+    study.film.model == FilmModel::Finite
+        && match study.film.schedule {
+            Schedule::Auto => study.film.solver == SolverKind::Gpu,
+            Schedule::Lockstep => true,
+            Schedule::PerCandidate => false,
+        }
+}
+
+/// Runs all cases: in lockstep on one shared backend (GPU by default), or each with its
+/// own backend, in parallel over candidates (CPU by default).
 pub fn run_all(study: &Study) -> Vec<CaseOutcome> {
     let cs = cases(study);
     let n = cs.len();
     let done = std::sync::atomic::AtomicUsize::new(0);
     let t0 = Instant::now();
     // One log line per finished case (with ETA): readable in CI and Slurm logs alike.
-    let one = |c: &Case| {
-        let o = run_case(study, c);
+    let log = |o: &CaseOutcome| {
         let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
         let el = t0.elapsed().as_secs_f64();
         let eta = el / k as f64 * (n - k) as f64;
@@ -237,30 +359,63 @@ pub fn run_all(study: &Study) -> Vec<CaseOutcome> {
             Ok(_) => "ok".to_string(),
             Err(e) => format!("failed: {e}"),
         };
-        tracing::info!(target: "oilfilm", "[{k}/{n}] {}: {st} ({:.1} s; elapsed {:.0} s, ETA {:.0} s)", c.label, o.wall_s, el, eta);
+        tracing::info!(target: "oilfilm", "[{k}/{n}] {}: {st} ({:.1} s; elapsed {:.0} s, ETA {:.0} s)", o.case.label, o.wall_s, el, eta);
         if !tracing::enabled!(tracing::Level::INFO) {
-            eprintln!("[{k}/{n}] {}: {st} ({:.1} s; elapsed {el:.0} s, ETA {eta:.0} s)", c.label, o.wall_s);
+            eprintln!("[{k}/{n}] {}: {st} ({:.1} s; elapsed {el:.0} s, ETA {eta:.0} s)", o.case.label, o.wall_s);
         }
-        o
     };
-    if study.film.solver == SolverKind::Gpu {
-        cs.iter().map(one).collect()
-    } else {
-        cs.par_iter().map(one).collect()
+    if uses_lockstep(study) {
+        let mut out: Vec<Option<CaseOutcome>> = vec![None; n];
+        match make_backend(study.film.solver, study.film.solver_params) {
+            Ok(mut backend) => {
+                let info = crate::scheduler::run_lockstep(study, &cs, backend.as_mut(), study.film.lockstep_batch, &mut |i, o| {
+                    log(&o);
+                    out[i] = Some(o);
+                });
+                tracing::info!(target: "oilfilm", "lockstep on {}: {} batches, {:.1} solves per batch (largest {})", backend.name(), info.batches, info.mean_batch(), info.max_batch);
+            }
+            Err(e) => {
+                for (i, c) in cs.iter().enumerate() {
+                    out[i] = Some(CaseOutcome { case: c.clone(), result: Err(e.to_string()), wall_s: 0.0, fields: vec![], injector_trace: Default::default(), flexible: None });
+                }
+            }
+        }
+        return out.into_iter().map(|o| o.expect("every case reports")).collect();
     }
+    cs.par_iter()
+        .map(|c| {
+            let o = run_case(study, c);
+            log(&o);
+            o
+        })
+        .collect()
 }
 
-/// Summary row of a case (thesis crank angle θc in the angle columns).
-pub fn summary_row(study: &Study, o: &CaseOutcome) -> Row {
+/// Design columns of a case: id, label, speed, layout, rule, orifice rows, hybrid
+/// settings, machine key and every swept parameter (the part of the summary row known
+/// before running; `oilfilm plan` writes these).
+pub fn design_row(study: &Study, case: &Case) -> Row {
+    let study = case.study.as_deref().unwrap_or(study);
     let mut r = Row::new();
-    r.set("candidate_id", o.case.candidate_id).set("label", o.case.label.as_str()).set("speed_rpm", o.case.speed_rpm);
-    let d = &o.case.design;
+    r.set("candidate_id", case.candidate_id).set("label", case.label.as_str()).set("speed_rpm", case.speed_rpm);
+    let d = &case.design;
     r.set("layout", d.layout.as_str()).set("rule", d.rule.as_str()).set("injection", d.injection.as_str());
     r.set("orifice_angles_deg", d.rows.iter().map(|(a, _)| format!("{a}")).collect::<Vec<_>>().join(";"));
     if let Some(h) = &study.hybrid {
         r.set("land_ratio", h.land_ratio).set("orifice_diameter_mm", h.orifice_diameter_m * 1e3);
     }
     r.set("p_inj_high_mpa", d.p_high_mpa).set("p_inj_low_mpa", d.p_low_mpa);
+    r.set("machine_key", case.machine_key.as_str());
+    for (k, v) in &case.params {
+        r.set(k, v.clone());
+    }
+    r
+}
+
+/// Summary row of a case (thesis crank angle θc in the angle columns).
+pub fn summary_row(study: &Study, o: &CaseOutcome) -> Row {
+    let mut r = design_row(study, &o.case);
+    let study = o.case.study.as_deref().unwrap_or(study);
     let cycle = study.cylinder_pressure(o.case.speed_rpm).cycle_deg();
     let off = study.theta_c_offset_deg();
     match &o.result {
@@ -294,6 +449,7 @@ pub fn summary_row(study: &Study, o: &CaseOutcome) -> Row {
 /// Timeseries rows of a case's final cycle.
 pub fn timeseries_rows(study: &Study, o: &CaseOutcome) -> Vec<Row> {
     let Ok(c) = &o.result else { return vec![] };
+    let study = o.case.study.as_deref().unwrap_or(study);
     let cycle = study.cylinder_pressure(o.case.speed_rpm).cycle_deg();
     let off = study.theta_c_offset_deg();
     c.samples
@@ -377,23 +533,29 @@ pub fn write_results(study: &Study, outcomes: &[CaseOutcome], out: &Path) -> Res
 
 fn f64_of(r: &Row, k: &str) -> f64 {
     match r.get(k) {
-        Some(crate::results::Value::F64(v)) => *v,
-        Some(crate::results::Value::I64(v)) => *v as f64,
+        Some(Value::F64(v)) => *v,
+        Some(Value::I64(v)) => *v as f64,
         _ => f64::NAN,
     }
 }
 
 /// Power saving versus the conventional bearing of the same machine and speed (thesis
-/// W_diff, Fig. 6.37): `power_saving_w = W_vf,CHL − W_vf − W_inj`.
+/// W_diff, Fig. 6.37): `power_saving_w = W_vf,CHL − W_vf − W_inj`. The baseline of a row is
+/// the `conventional` row with the same `machine_key` (absent: "") and `speed_rpm`.
 pub fn add_power_saving(rows: &mut [Row]) {
-    let base: Vec<(f64, f64, f64)> = rows
+    let key = |r: &Row| match r.get("machine_key") {
+        Some(Value::Str(s)) => s.clone(),
+        _ => String::new(),
+    };
+    let base: Vec<(String, f64, f64, f64)> = rows
         .iter()
-        .filter(|r| r.get("layout") == Some(&crate::results::Value::Str("conventional".into())))
-        .map(|r| (f64_of(r, "speed_rpm"), f64_of(r, "friction_power_w"), f64_of(r, "h_min_um")))
+        .filter(|r| r.get("layout") == Some(&Value::Str("conventional".into())))
+        .map(|r| (key(r), f64_of(r, "speed_rpm"), f64_of(r, "friction_power_w"), f64_of(r, "h_min_um")))
         .collect();
     for r in rows.iter_mut() {
         let speed = f64_of(r, "speed_rpm");
-        let (w0, h0) = base.iter().find(|b| b.0 == speed).map(|b| (b.1, b.2)).unwrap_or((f64::NAN, f64::NAN));
+        let k = key(r);
+        let (w0, h0) = base.iter().find(|b| b.0 == k && b.1 == speed).map(|b| (b.2, b.3)).unwrap_or((f64::NAN, f64::NAN));
         let w = f64_of(r, "friction_power_w");
         let wi = f64_of(r, "injection_power_w");
         let h = f64_of(r, "h_min_um");

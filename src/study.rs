@@ -45,6 +45,9 @@ pub enum StudyError {
     Range { file: String, line: usize, field: String, value: String, allowed: String },
     #[error("{file}: {0}", file = .1)]
     Io(std::io::Error, String),
+    /// A `[sweep]` problem that is not a value range (unknown parameter, bad constraint…).
+    #[error("{file}:{line}: {field}: {message}")]
+    Sweep { file: String, line: usize, field: String, message: String },
 }
 
 /// A scalar or a list (each element is one case).
@@ -127,6 +130,30 @@ pub struct FilmSection {
     pub backend: crate::backend::Backend,
     #[serde(default)]
     pub solver_params: SolverParams,
+    /// How candidates share film solves: `auto` (default: lockstep on the GPU, where one
+    /// dispatch of many grids beats many tiny ones; one backend per candidate on the CPU,
+    /// where rayon over candidates needs no synchronisation per solve), `lockstep`, or
+    /// `per_candidate`. Results are the same either way (`src/scheduler.rs`).
+    #[serde(default)]
+    pub schedule: Schedule,
+    /// Candidates in flight in a lockstep batch. 256: fills a GPU with 90×21 grids (one
+    /// workgroup each) while keeping the worker threads' memory small.
+    #[serde(default = "default_lockstep_batch")]
+    pub lockstep_batch: usize,
+}
+
+/// See [`FilmSection::schedule`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Schedule {
+    #[default]
+    Auto,
+    Lockstep,
+    PerCandidate,
+}
+
+fn default_lockstep_batch() -> usize {
+    256
 }
 
 fn default_grid() -> String {
@@ -143,6 +170,8 @@ impl Default for FilmSection {
             solver: SolverKind::default(),
             backend: crate::backend::Backend::default(),
             solver_params: SolverParams::default(),
+            schedule: Schedule::default(),
+            lockstep_batch: default_lockstep_batch(),
         }
     }
 }
@@ -351,6 +380,12 @@ pub struct Study {
     /// the machine side by side; absent: case II only.
     #[serde(default)]
     pub rotor: Option<crate::flexible::RotorSection>,
+    /// A design space: swept parameters, sampler, constraints (see `design`).
+    #[serde(default)]
+    pub sweep: Option<crate::design::SweepSection>,
+    /// The resolved sweep (candidate studies), computed when the file is read.
+    #[serde(skip)]
+    pub design: Option<std::sync::Arc<crate::design::ResolvedDesign>>,
     /// Where the study came from and its text (for result metadata).
     #[serde(skip)]
     pub source: Option<(PathBuf, String)>,
@@ -381,10 +416,17 @@ impl Study {
     pub fn from_str_named(text: &str, file: &str) -> Result<Study, StudyError> {
         let study: Study = toml::from_str(text).map_err(|e| StudyError::Parse { file: file.to_string(), message: e.to_string() })?;
         study.validate(text, file)?;
-        Ok(Study { source: Some((PathBuf::from(file), text.to_string())), ..study })
+        let mut study = Study { source: Some((PathBuf::from(file), text.to_string())), ..study };
+        if study.sweep.is_some() {
+            // Every candidate is parsed and validated now, so a bad swept value fails at
+            // `validate`/`plan` time like a bad hand-written one.
+            study.design = Some(std::sync::Arc::new(crate::design::resolve(&study, text, file)?));
+        }
+        Ok(study)
     }
 
-    fn validate(&self, text: &str, file: &str) -> Result<(), StudyError> {
+    /// Checks ranges; `text` locates the line of a bad field.
+    pub(crate) fn validate(&self, text: &str, file: &str) -> Result<(), StudyError> {
         let range = |field: &str, value: String, allowed: &str| StudyError::Range {
             file: file.to_string(),
             line: line_of(text, field),
@@ -421,6 +463,9 @@ impl Study {
             return Err(range("integration.corrector_tol", i.corrector_tol.to_string(), "0 < corrector_tol < 1"));
         }
         let p = &self.film.solver_params;
+        if !(1..=65_536).contains(&self.film.lockstep_batch) {
+            return Err(range("film.lockstep_batch", self.film.lockstep_batch.to_string(), "1 ≤ lockstep_batch ≤ 65536"));
+        }
         if !(p.tolerance > 0.0 && p.tolerance < 1.0) {
             return Err(range("film.solver_params.tolerance", p.tolerance.to_string(), "0 < tolerance < 1"));
         }
@@ -530,13 +575,13 @@ impl Study {
 
     /// A stable hash of the study text (FNV-1a, hex), for result metadata and resumes.
     pub fn hash(&self) -> String {
-        let text = self.source.as_ref().map(|s| s.1.as_str()).unwrap_or("");
-        let mut h: u64 = 0xcbf29ce484222325;
-        for b in text.bytes() {
-            h ^= b as u64;
-            h = h.wrapping_mul(0x100000001b3);
-        }
-        format!("{h:016x}")
+        crate::design::fnv_hex(self.source.as_ref().map(|s| s.1.as_str()).unwrap_or(""))
+    }
+
+    /// Key of the machine this study runs (see `design::machine_key`): the hash of its file
+    /// without the hybrid design, names, output options, sweep and speed; "" without a source.
+    pub fn machine_key(&self) -> String {
+        self.source.as_ref().and_then(|s| toml::from_str::<toml::Table>(&s.1).ok()).map(|t| crate::design::machine_key(&t)).unwrap_or_default()
     }
 }
 

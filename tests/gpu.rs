@@ -6,6 +6,7 @@
 //!   backends. Without an adapter they fail, unless `OILFILM_ALLOW_NO_GPU=1`, in which
 //!   case they print a skip line and pass.
 
+mod common;
 use oilfilm::backend::{make_backend, FilmBackend, FilmProblem, SolverKind, SolverParams};
 use oilfilm::gpu::{self, types};
 use oilfilm::statics::{static_point, unit_bearing};
@@ -354,7 +355,7 @@ fn coupled_engine_cycle_gpu_matches_cpu_within_1pct() {
     // Coarse in time and few cycles: bounded on a software adapter; the comparison is
     // between two film backends on the same discrete problem.
     let settings = CycleSettings { steps_per_cycle: 180, max_cycles: 3, periodic_tol: 0.5, ..Default::default() };
-    let mut run = |be: &mut Box<dyn FilmBackend>| {
+    let run = |be: &mut Box<dyn FilmBackend>| {
         let mut film = |_deg: f64, s: &JournalState| {
             be.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap()
         };
@@ -369,4 +370,37 @@ fn coupled_engine_cycle_gpu_matches_cpu_within_1pct() {
     eprintln!("coupled cycle: h_min gpu {:.4} cpu {:.4} µm, p_max gpu {:.4} cpu {:.4} MPa", hg * 1e6, hc * 1e6, pg * 1e-6, pc * 1e-6);
     assert!((hg / hc - 1.0).abs() < 0.01, "h_min {hg} vs {hc}");
     assert!((pg / pc - 1.0).abs() < 0.01, "p_max {pg} vs {pc}");
+}
+
+/// A small sweep (two speeds) in lockstep on the GPU backend — one batch of all candidates
+/// per film call — against each candidate alone on the CPU: lowest h_min and highest p_max
+/// within 1 %, and the batches really hold both candidates. (Hybrid grids on the GPU are
+/// checked by `random_batch_with_injection_matches_cpu`; kept small for the software adapter.)
+#[test]
+fn lockstep_sweep_on_gpu_matches_cpu_within_1pct() {
+    use oilfilm::runner::{cases, run_case, CaseOutcome};
+    let Some(mut g) = gpu_backend(SolverParams::default(), "lockstep_sweep_on_gpu_matches_cpu_within_1pct") else { return };
+    let text = common::engine_head("gpu_lockstep", "[2400, 3000]")
+        + r#"grid = "40x9"
+[integration]
+steps_per_cycle = 180
+max_cycles = 3
+periodic_tol = 0.5
+"#;
+    let study = oilfilm::study::Study::from_str_named(&text, "gpu_lockstep.toml").unwrap();
+    let cs = cases(&study);
+    assert_eq!(cs.len(), 2);
+    let mut out: Vec<Option<CaseOutcome>> = vec![None; cs.len()];
+    let info = oilfilm::scheduler::run_lockstep(&study, &cs, g.as_mut(), 64, &mut |i, o| out[i] = Some(o));
+    eprintln!("gpu lockstep: {info:?}, mean batch {:.2}", info.mean_batch());
+    assert_eq!(info.max_batch, 2);
+    assert!(info.mean_batch() > 1.5, "{info:?}");
+    for (c, o) in cs.iter().zip(out) {
+        let gpu = o.unwrap().result.unwrap();
+        let cpu = run_case(&study, c).result.unwrap();
+        let (hg, hc) = (gpu.h_min().0, cpu.h_min().0);
+        let (pg, pc) = (gpu.p_max().0, cpu.p_max().0);
+        eprintln!("{}: h_min gpu {:.4} cpu {:.4} µm, p_max gpu {:.3} cpu {:.3} MPa", c.label, hg * 1e6, hc * 1e6, pg * 1e-6, pc * 1e-6);
+        assert!((hg / hc - 1.0).abs() < 0.01 && (pg / pc - 1.0).abs() < 0.01, "{}", c.label);
+    }
 }
