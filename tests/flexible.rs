@@ -18,6 +18,15 @@ fn j2_bearing() -> Bearing {
     Bearing { radius_m: 0.008, width_m: 0.006, clearance_m: 15e-6, viscosity_pa_s: 0.005, orifices: vec![] }
 }
 
+/// The cycle tests' bearing: Table II with the thesis's chapter-6 width (λ = L/D = 0.75,
+/// 12 mm, as studies/hrc_chl.toml). With the 6 mm Table II width and a short-bearing film
+/// the case-II orbit of the rigid crank never repeats (orbit change ≈ 1–1.3 clearances per
+/// cycle after 40 cycles at 360 and 720 steps; the long-bearing film's corrector fails at
+/// θ = 259°), so a case-II reference cannot be formed there; 12 mm is periodic in 7 cycles.
+fn cycle_bearing() -> Bearing {
+    Bearing { width_m: 0.012, ..j2_bearing() }
+}
+
 fn compressor() -> SliderCrank {
     let mut m = SliderCrank::thesis_compressor();
     m.drive = Drive::ConstantSpeed;
@@ -160,10 +169,14 @@ fn linearised(b: &Bearing, w_n: f64, omega: f64) -> ([[f64; 2]; 2], [[f64; 2]; 2
 /// not published (our 16 mm solid shaft with a 1 kg rotor is an assumption), nor the
 /// linearisation point. Here: short-bearing coefficients at the cycle-mean loads of the
 /// case-III run on each bearing (upper ≈ 1.2 × the crank load, lower ≈ 0.2 ×), whirl modes
-/// at Ω = 312 rad/s. Asserted: the first bending-dominated mode (the first above the
-/// film-supported rigid modes) lies within a factor 1.5 of 1050 Hz, the next within a
-/// factor 4 of 6810 Hz — the published second frequency needs a shaft stiffer than ours
-/// (see README); isotropic supports of 1.2e8 N/m reproduce 1050 Hz (tests/rotor.rs).
+/// at Ω = 312 rad/s. Each bending mode appears as a backward/forward whirl pair a few %
+/// apart (gyroscopics, anisotropic film coefficients): 1135/1177 Hz, 2375/2419 Hz
+/// measured, so the pairs are merged before counting. Asserted: the first bending mode
+/// within ±25 % of 1050 Hz (measured +8 %; the band covers the assumed shaft diameter,
+/// rotor mass and linearisation loads, which J2 does not publish — f ∝ √(EI/m) moves 25 %
+/// for a 12 % change in shaft diameter); the second above 1.5 × the first (a distinct
+/// mode, not the pair partner) and below J2's 6810 Hz: ours is ≈ 2.9 × lower, the known
+/// mismatch of our assumed shaft (see README), so this bound only records it.
 #[test]
 fn linearised_bearing_frequencies_vs_j2() {
     let b = j2_bearing();
@@ -183,21 +196,28 @@ fn linearised_bearing_frequencies_vs_j2() {
     let f: Vec<f64> = modes.iter().map(|m| m.frequency_hz).filter(|f| *f > 1.0).collect();
     println!("whirl frequencies (Hz): {:.0?}", &f[..f.len().min(10)]);
     // Pinned–pinned bending of the shaft between the bearings: modes above it are bending.
-    let bending: Vec<f64> = f.iter().copied().filter(|f| *f > 500.0).collect();
-    println!("first two bending-dominated: {:.0} Hz, {:.0} Hz (J2: 1050, 6810)", bending[0], bending[1]);
-    assert!(bending[0] > 1050.0 / 1.5 && bending[0] < 1050.0 * 1.5, "{}", bending[0]);
-    assert!(bending[1] > 6810.0 / 4.0 && bending[1] < 6810.0 * 4.0, "{}", bending[1]);
+    // One entry per backward/forward pair: a frequency within 20 % of the previous kept
+    // one is its pair partner.
+    let mut bending: Vec<f64> = vec![];
+    for x in f.iter().copied().filter(|f| *f > 500.0) {
+        if bending.last().is_none_or(|l| x > 1.2 * l) {
+            bending.push(x);
+        }
+    }
+    println!("first two bending modes: {:.0} Hz, {:.0} Hz (J2: 1050, 6810)", bending[0], bending[1]);
+    assert!((bending[0] - 1050.0).abs() < 0.25 * 1050.0, "{}", bending[0]);
+    assert!(bending[1] > 1.5 * bending[0] && bending[1] < 6810.0, "{}", bending[1]);
 }
 
 /// The one-bearing limit: crank at the upper-bearing node, h_p = 0, a light shaft
 /// (ρ × 1e-3, no rotor disk) and a stiff one (E × 1e3). Then no moment reaches the shaft,
 /// the lower bearing carries only the shaft's negligible inertia, and case III must
 /// reproduce case II: lowest h_min and largest upper-bearing force within 0.5 %, and the
-/// lower bearing's force below 1 % of the upper's. The nominal shaft (E × 1) is run too,
+/// lower bearing's force below 0.1 % of the upper's. The nominal shaft (E × 1) is run too,
 /// and must be no closer to case II than the stiff one within round-off.
 #[test]
 fn stiff_light_shaft_on_the_crank_bearing_reduces_to_case_ii() {
-    let b = j2_bearing();
+    let b = cycle_bearing();
     let mut mech = compressor();
     mech.crank_pin_axial_offset_m = 0.0;
     let steps = 360;
@@ -216,7 +236,17 @@ fn stiff_light_shaft_on_the_crank_bearing_reduces_to_case_ii() {
         // Node positions: 0, 5, 25, 45, 65, 85, 88 mm → crank and upper bearing share node 1.
         scale_moduli(&mut spec, scale);
         let rotor = Rotor::new(spec).unwrap();
-        let r = case_iii(&mech, &rotor, &[b.clone(), b.clone()], steps);
+        // Periodicity to 2 % of the clearance instead of the default 0.1 %: the unloaded
+        // lower journal (ε ≈ 0.005, 0.08 N) keeps drifting in a sub-synchronous orbit of
+        // ≈ 0.1 µm (0.8 % c after 40 and 150 cycles, measured) that never locks to the crank
+        // period — a nearly unloaded plain bearing has no equilibrium stable against whirl.
+        // The upper orbit, the one compared, repeats; the test's own tolerances below bound
+        // what that leaves.
+        let p = CylinderPressure::thesis_compressor();
+        let bs = [b.clone(), b.clone()];
+        let mut film = |i: usize, _d: f64, s: &JournalState| closed_form::solve(FilmModel::Short, &bs[i], s);
+        let st = CycleSettings { periodic_tol: 0.02, ..settings(steps) };
+        let r = run_flexible_cycle(&mech, &p, 2980.0, &rotor, &bs, &mut film, &st, &FlexSettings::default()).unwrap();
         let up = &r.bearings[0];
         let (h3, _) = up.h_min();
         let f3 = up.film_force_max_n();
@@ -226,10 +256,17 @@ fn stiff_light_shaft_on_the_crank_bearing_reduces_to_case_ii() {
         println!("E × {scale:e}: h_min {:.4} µm (case II {:.4}), {:+.3} %; max force {f3:.2} N (case II {f2:.2}), {:+.3} %; lower {fl:.3} N; {} cycles",
             h3 * 1e6, h2 * 1e6, 100.0 * eh, 100.0 * ef, r.cycles);
         errs.push(eh.abs().max(ef.abs()));
+        // Measured: h_min +0.10 %, max force −0.05 % (both scales) — the remainder is the
+        // different time integrators at 1° steps (HHT-α, α = −0.1, vs case II's Newton
+        // trapezoid) and the crank's diametral inertia on the tilt DOFs; 0.5 % leaves 5×
+        // margin yet fails on any real coupling error (a pin-load or added-mass mistake
+        // moves the 249 N peak by tens of N). Lower bearing: only the 1e-3-density shaft's
+        // inertia and the whirl above load it (0.08 N measured); 0.1 % of the upper's peak
+        // (0.25 N) fails if any crank load leaks to it.
         if scale > 1.0 {
             assert!(eh.abs() < 5e-3, "h_min {h3} vs {h2}");
             assert!(ef.abs() < 5e-3, "force {f3} vs {f2}");
-            assert!(fl < 0.01 * f3, "lower bearing {fl} N");
+            assert!(fl < 1e-3 * f3, "lower bearing {fl} N");
         }
     }
     assert!(errs[1] <= errs[0] + 1e-4, "stiffer shaft farther from case II: {errs:?}");
@@ -238,13 +275,22 @@ fn stiff_light_shaft_on_the_crank_bearing_reduces_to_case_ii() {
 /// Case III vs case II on the J1/J2 compressor (Table II bearings on both journals, crank
 /// pin 10 mm out of the crank plane, 80 mm between bearings, 1 kg rotor). J2's findings:
 /// upper-bearing film forces similar to case II's, the lower bearing lightly loaded, and a
-/// different lowest h_min. Asserted: max and cycle-mean upper-bearing force within 25 %
-/// of case II (the lever of the 15 mm pin overhang over the 80 mm span alone adds
-/// ≈ 19 %), the lower bearing's max force 5–40 % of the upper's, a nonzero crank tilt, and
-/// lowest h_min differing from case II by more than 1 %. Printed for the README.
+/// different lowest h_min. Expected from statics: with the pin load F at a = 15 mm beyond
+/// the upper bearing (crank node 5 mm + h_p 10 mm) and L = 80 mm between bearings, the
+/// lever rule gives the upper bearing (L + a)/L = 1.1875 F and the lower a/L = 0.1875 F.
+/// Measured (12 mm bearings, short film, 360 steps): upper mean 124.0 N vs 1.1875 × 105.9 =
+/// 125.8 N (−1.4 %), upper max 303.0 N vs 1.1875 × 249.2 = 296 N (+2.4 %), lower mean
+/// 18.3 N vs 19.9 N (−8 %), lower max 60 N (0.20 × the upper's), tilt 0.30 mrad, h_min
+/// 4.40 vs 4.84 µm (−9 %). Asserted: upper mean and max within 6 % of the lever rule (the
+/// dynamic part — 1 kg rotor and shaft inertia, different orbits — is a few % here; a
+/// lost moment or a wrong lever would be ≥ 19 %), lower mean within 15 % of it (a small
+/// force, so the same dynamic newtons weigh more), the lower/upper max ratio 0.1–0.3, a
+/// tilt between 0.01 mrad and the 2.5 mrad at which a 12 mm journal would touch its 15 µm
+/// clearance at the edges, and a lowest h_min at least 2 % *below* case II's (the
+/// upper bearing carries ≈ 19 % more). Printed for the README.
 #[test]
 fn case_iii_vs_case_ii_on_the_compressor() {
-    let b = j2_bearing();
+    let b = cycle_bearing();
     let mech = compressor();
     let steps = 360;
     let ii = case_ii(&mech, &b, steps);
@@ -262,10 +308,14 @@ fn case_iii_vs_case_ii_on_the_compressor() {
     println!("case III lower: h_min {:.3} µm at θc {:.1}°, max force {:.1} N, mean {:.1} N; max tilt {:.4} mrad; {} cycles, {} solves",
         hl * 1e6, (dl + off) % 360.0, lo.film_force_max_n(), mean(lo), iii.max_tilt_rad() * 1e3, iii.cycles, iii.film_solves);
     let rel = |a: f64, b: f64| (a - b).abs() / b;
-    assert!(rel(up.film_force_max_n(), ii.film_force_max_n()) < 0.25);
-    assert!(rel(mean(up), mean(&ii)) < 0.25);
+    let (lever_up, lever_lo) = (95.0 / 80.0, 15.0 / 80.0);
+    assert!(rel(up.film_force_max_n(), lever_up * ii.film_force_max_n()) < 0.06, "upper max {}", up.film_force_max_n());
+    assert!(rel(mean(up), lever_up * mean(&ii)) < 0.06, "upper mean {}", mean(up));
+    assert!(rel(mean(lo), lever_lo * mean(&ii)) < 0.15, "lower mean {}", mean(lo));
     let ratio = lo.film_force_max_n() / up.film_force_max_n();
-    assert!(ratio > 0.05 && ratio < 0.4, "lower/upper {ratio}");
-    assert!(iii.max_tilt_rad() > 0.0);
-    assert!(rel(h3, h2) > 0.01, "h_min case III {h3} vs case II {h2}");
+    assert!(ratio > 0.1 && ratio < 0.3, "lower/upper {ratio}");
+    let tilt = iii.max_tilt_rad();
+    assert!(tilt > 1e-5 && tilt < 2.5e-3, "tilt {tilt} rad");
+    assert!(h3 < 0.98 * h2, "h_min case III {h3} vs case II {h2}");
 }
+
