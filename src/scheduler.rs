@@ -98,13 +98,14 @@ impl CaseFilm for LockstepFilm {
 
 /// Runs `cases` in lockstep on `backend` with at most `batch` candidates in flight, calling
 /// `on_done(index, outcome)` on this thread as each finishes (in finishing order; `index`
-/// is the position in `cases`). Returns the batching statistics.
+/// is the position in `cases`). When `on_done` returns false no further candidate starts
+/// (those in flight finish and are still reported). Returns the batching statistics.
 pub fn run_lockstep(
     study: &Study,
     cases: &[Case],
     backend: &mut dyn FilmBackend,
     batch: usize,
-    on_done: &mut dyn FnMut(usize, CaseOutcome),
+    on_done: &mut dyn FnMut(usize, CaseOutcome) -> bool,
 ) -> LockstepInfo {
     let workers = batch.max(1).min(cases.len());
     let mut info = LockstepInfo::default();
@@ -112,16 +113,18 @@ pub fn run_lockstep(
         return info;
     }
     let next = AtomicUsize::new(0);
+    let stop = std::sync::atomic::AtomicBool::new(false);
     let (tx, rx): (Sender<Msg>, Receiver<Msg>) = channel();
     std::thread::scope(|scope| {
         for slot in 0..workers {
             let tx = tx.clone();
             let next = &next;
+            let stop = &stop;
             std::thread::Builder::new()
                 .name(format!("oilfilm-lockstep-{slot}"))
                 .spawn_scoped(scope, move || loop {
                     let index = next.fetch_add(1, Ordering::Relaxed);
-                    if index >= cases.len() {
+                    if index >= cases.len() || stop.load(Ordering::Relaxed) {
                         break;
                     }
                     if tx.send(Msg::Started).is_err() {
@@ -150,17 +153,17 @@ pub fn run_lockstep(
                 .expect("spawn lockstep worker");
         }
         drop(tx);
-        coordinate(rx, backend, cases.len(), on_done, &mut info);
+        coordinate(rx, backend, on_done, &stop, &mut info);
     });
     info
 }
 
-fn coordinate(rx: Receiver<Msg>, backend: &mut dyn FilmBackend, n: usize, on_done: &mut dyn FnMut(usize, CaseOutcome), info: &mut LockstepInfo) {
+fn coordinate(rx: Receiver<Msg>, backend: &mut dyn FilmBackend, on_done: &mut dyn FnMut(usize, CaseOutcome) -> bool, stop: &std::sync::atomic::AtomicBool, info: &mut LockstepInfo) {
     let mut busy = 0usize;
-    let mut done = 0usize;
     let mut pending: Vec<SolveRequest> = vec![];
-    while done < n {
-        let Ok(msg) = rx.recv() else { break };
+    // Until every worker has left (all senders dropped): workers stop taking candidates
+    // when the queue is empty or `on_done` asked to stop.
+    while let Ok(msg) = rx.recv() {
         match msg {
             Msg::Started => busy += 1,
             Msg::Solve(r) => pending.push(r),
@@ -169,9 +172,10 @@ fn coordinate(rx: Receiver<Msg>, backend: &mut dyn FilmBackend, n: usize, on_don
             }
             Msg::Finished { slot, index, outcome } => {
                 busy -= 1;
-                done += 1;
                 backend.release(slot);
-                on_done(index, *outcome);
+                if !on_done(index, *outcome) {
+                    stop.store(true, Ordering::Relaxed);
+                }
             }
         }
         // Every candidate in flight is waiting on its film: solve them all at once.
