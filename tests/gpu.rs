@@ -391,7 +391,10 @@ periodic_tol = 0.5
     let cs = cases(&study);
     assert_eq!(cs.len(), 2);
     let mut out: Vec<Option<CaseOutcome>> = vec![None; cs.len()];
-    let info = oilfilm::scheduler::run_lockstep(&study, &cs, g.as_mut(), 64, &mut |i, o| out[i] = Some(o));
+    let info = oilfilm::scheduler::run_lockstep(&study, &cs, g.as_mut(), 64, &mut |i, o| {
+        out[i] = Some(o);
+        true
+    });
     eprintln!("gpu lockstep: {info:?}, mean batch {:.2}", info.mean_batch());
     assert_eq!(info.max_batch, 2);
     assert!(info.mean_batch() > 1.5, "{info:?}");

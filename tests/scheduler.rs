@@ -36,6 +36,7 @@ fn lockstep(study: &Study, batch: usize) -> (Vec<CaseOutcome>, oilfilm::schedule
     let info = run_lockstep(study, &cs, backend.as_mut(), batch, &mut |i, o| {
         assert!(out[i].is_none(), "candidate {i} reported twice");
         out[i] = Some(o);
+        true
     });
     (out.into_iter().map(|o| o.expect("every candidate reports")).collect(), info)
 }
