@@ -143,6 +143,7 @@ pub fn run_lockstep(
                                 wall_s: 0.0,
                                 fields: vec![],
                                 injector_trace: Default::default(),
+                                flexible: None,
                             }
                         });
                     if tx.send(Msg::Finished { slot, index, outcome: Box::new(outcome) }).is_err() {
