@@ -10,28 +10,11 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-const STUDY: &str = r#"
-[study]
-name = "slurm"
-[machine]
-preset = "compressor"
-speed_rpm = [2400, 2980]
-[bearing]
-radius_m = 0.008
-width_m = 0.012
-clearance_m = 15e-6
-viscosity_pa_s = 0.005
-[film]
-grid = "36x9"
-[integration]
-steps_per_cycle = 180
-[hybrid]
-land_ratio = 0.2
-orifice_diameter_m = 1.5e-3
-orifice_length_m = 20e-3
-layouts = [ { name = "a", angles_deg = [180] }, { name = "b", angles_deg = [90, 270] } ]
-rules = [ { kind = "constant", p_mpa = 1.0 }, { kind = "constant", p_mpa = 3.0 } ]
-"#;
+mod common;
+
+fn study_text() -> String {
+    common::compressor_sweep("slurm", &[1.0, 3.0])
+}
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -83,7 +66,7 @@ fn slurm_job_array_sweep_merges_to_the_local_ranking() {
     assert!(up.status.success(), "cluster did not start:\n{}{}{}", String::from_utf8_lossy(&up.stdout), String::from_utf8_lossy(&up.stderr), logs(&cdir));
     let conf = cdir.join("slurm.conf");
     let study = base.join("slurm.toml");
-    std::fs::write(&study, STUDY).unwrap();
+    std::fs::write(&study, study_text()).unwrap();
     let out = base.join("out");
     let bin = env!("CARGO_BIN_EXE_oilfilm");
 

@@ -5,31 +5,14 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+mod common;
+
 /// Compressor, two speeds × (conventional + 2 layouts × 3 constant pressures) = 14
 /// candidates on a coarse grid: ~0.1–1 s each. The conventional baselines are candidates 0
 /// and 7, which land in different shards of three.
-const STUDY: &str = r#"
-[study]
-name = "sweep"
-[machine]
-preset = "compressor"
-speed_rpm = [2400, 2980]
-[bearing]
-radius_m = 0.008
-width_m = 0.012
-clearance_m = 15e-6
-viscosity_pa_s = 0.005
-[film]
-grid = "36x9"
-[integration]
-steps_per_cycle = 180
-[hybrid]
-land_ratio = 0.2
-orifice_diameter_m = 1.5e-3
-orifice_length_m = 20e-3
-layouts = [ { name = "a", angles_deg = [180] }, { name = "b", angles_deg = [90, 270] } ]
-rules = [ { kind = "constant", p_mpa = 1.0 }, { kind = "constant", p_mpa = 2.0 }, { kind = "constant", p_mpa = 3.0 } ]
-"#;
+fn study_text() -> String {
+    common::compressor_sweep("sweep", &[1.0, 2.0, 3.0])
+}
 const N: usize = 14;
 
 fn dir(tag: &str) -> PathBuf {
@@ -90,7 +73,7 @@ fn ids(df: &DataFrame) -> Vec<i64> {
 /// The reference: one uninterrupted run on one thread.
 fn reference(tag: &str) -> PathBuf {
     let d = dir(tag);
-    let st = study_file(&d, STUDY);
+    let st = study_file(&d, &study_text());
     let out = d.join("out");
     oilfilm(&["run", st.to_str().unwrap(), "--out", out.to_str().unwrap()], &[("RAYON_NUM_THREADS", "1")]);
     out
@@ -116,7 +99,7 @@ fn killed_sweep_resumes_to_the_uninterrupted_result() {
 
     // Killed part-way with SIGKILL: flush after every candidate, two threads.
     let d = dir("kill");
-    let st = study_file(&d, STUDY);
+    let st = study_file(&d, &study_text());
     let out = d.join("out");
     let run = |resume: bool| {
         let mut c = Command::new(env!("CARGO_BIN_EXE_oilfilm"));
@@ -157,7 +140,7 @@ fn killed_sweep_resumes_to_the_uninterrupted_result() {
     assert_same(&rs, &read(&out.join("summary.parquet")), "summary after a second resume");
 
     // A different study in the same directory is refused by --resume, with the reason.
-    std::fs::write(&st, STUDY.replace("p_mpa = 3.0", "p_mpa = 3.5")).unwrap();
+    std::fs::write(&st, study_text().replace("p_mpa = 3.0", "p_mpa = 3.5")).unwrap();
     let o = run(true).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("results of another study"), "{err}");
@@ -168,7 +151,7 @@ fn three_shards_merged_equal_a_single_run() {
     let refd = reference("ref-shard");
     let rs = read(&refd.join("summary.parquet"));
     let d = dir("shard");
-    let st = study_file(&d, STUDY);
+    let st = study_file(&d, &study_text());
     let out = d.join("out");
     let o = out.to_str().unwrap();
     // Shard 0 from the flag, 1 from Slurm's variables, 2 from a Kubernetes Indexed Job's.
@@ -197,7 +180,7 @@ fn three_shards_merged_equal_a_single_run() {
 #[test]
 fn timeseries_top_k_keeps_the_best_candidates_only() {
     let d = dir("topk");
-    let st = study_file(&d, &STUDY.replace("[integration]", "[output]\ntimeseries_top_k = 2\n[integration]").replace("speed_rpm = [2400, 2980]", "speed_rpm = 2980"));
+    let st = study_file(&d, &study_text().replace("[integration]", "[output]\ntimeseries_top_k = 2\n[integration]").replace("speed_rpm = [2400, 2980]", "speed_rpm = 2980"));
     let out = d.join("out");
     oilfilm(&["run", st.to_str().unwrap(), "--out", out.to_str().unwrap()], &[]);
     let s = read(&out.join("summary.parquet"));
