@@ -4,23 +4,15 @@
 //! independence inside the cycle (§6.2.3). The findings we do *not* reproduce are listed
 //! with both numbers in the README ("Controllable lubrication").
 use polars::prelude::*;
-use std::process::Command;
 
 mod common;
 
 /// Runs `oilfilm run` on `text`; returns (summary, timeseries).
 fn run(text: &str, tag: &str) -> (DataFrame, DataFrame) {
-    let dir = std::env::temp_dir().join(format!("oilfilm-findings-{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let study = dir.join(format!("{tag}.toml"));
-    std::fs::write(&study, text).unwrap();
-    let out = dir.join("out");
-    let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let s = ParquetReader::new(std::fs::File::open(out.join("summary.parquet")).unwrap()).finish().unwrap();
-    let t = ParquetReader::new(std::fs::File::open(out.join("timeseries.parquet")).unwrap()).finish().unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
-    (s, t)
+    let out = common::run_study(text, &format!("findings-{tag}"));
+    let tables = (common::read(&out.join("summary.parquet")), common::read(&out.join("timeseries.parquet")));
+    let _ = std::fs::remove_dir_all(out.parent().unwrap());
+    tables
 }
 
 fn col(df: &DataFrame, c: &str) -> Vec<f64> {

@@ -2,6 +2,8 @@
 use polars::prelude::*;
 use std::process::Command;
 
+mod common;
+
 const STUDY: &str = r#"
 [study]
 name = "mini"
@@ -20,22 +22,7 @@ grid = "40x9"
 steps_per_cycle = 360
 "#;
 
-/// Writes `text` as a study into a fresh temp directory, runs `oilfilm run` on it and
-/// returns the output directory (panics with stderr if the run fails).
-fn run_study(text: &str, tag: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("oilfilm-{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let study = dir.join(format!("{tag}.toml"));
-    std::fs::write(&study, text).unwrap();
-    let out = dir.join("out");
-    let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    out
-}
-
-fn read(path: &std::path::Path) -> DataFrame {
-    ParquetReader::new(std::fs::File::open(path).unwrap()).finish().unwrap()
-}
+use common::{read, run_study};
 
 #[test]
 fn run_writes_summary_and_timeseries_parquet() {

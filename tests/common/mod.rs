@@ -52,3 +52,22 @@ rules = [ {} ]
         rules.join(", ")
     )
 }
+
+/// Writes `text` as a study into a fresh temp directory, runs `oilfilm run` on it and
+/// returns the output directory (panics with stderr if the run fails).
+pub fn run_study(text: &str, tag: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("oilfilm-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let study = dir.join(format!("{tag}.toml"));
+    std::fs::write(&study, text).unwrap();
+    let out = dir.join("out");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out
+}
+
+/// Reads a Parquet table written by a run.
+pub fn read(path: &std::path::Path) -> polars::prelude::DataFrame {
+    use polars::prelude::*;
+    ParquetReader::new(std::fs::File::open(path).unwrap()).finish().unwrap()
+}
