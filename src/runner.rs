@@ -578,13 +578,17 @@ pub fn write_results(study: &Study, outcomes: &[CaseOutcome], out: &Path) -> Res
     crate::sweep::derive(study, &mut rows);
     write_parquet(&out.join("summary.parquet"), &mut crate::sweep::summary_frame(&rows)?, &meta)?;
     if study.output.timeseries {
-        let keep = |o: &CaseOutcome| match study.output.timeseries_top_k {
-            None => true,
-            Some(k) => rows.iter().any(|r| {
-                r.get("candidate_id") == Some(&crate::results::Value::I64(o.case.candidate_id as i64))
-                    && matches!(r.get("rank"), Some(crate::results::Value::I64(n)) if (*n as usize) <= k)
-            }),
-        };
+        // Candidates ranked within the top K (all when unset), looked up once.
+        let top: Option<std::collections::HashSet<i64>> = study.output.timeseries_top_k.map(|k| {
+            rows.iter()
+                .filter(|r| matches!(r.get("rank"), Some(Value::I64(n)) if (*n as usize) <= k))
+                .filter_map(|r| match r.get("candidate_id") {
+                    Some(Value::I64(id)) => Some(*id),
+                    _ => None,
+                })
+                .collect()
+        });
+        let keep = |o: &CaseOutcome| top.as_ref().is_none_or(|t| t.contains(&(o.case.candidate_id as i64)));
         let mut sorted: Vec<&CaseOutcome> = outcomes.iter().filter(|o| keep(o)).collect();
         sorted.sort_by_key(|o| o.case.candidate_id);
         let ts: Vec<Row> = sorted.iter().flat_map(|o| timeseries_rows(study, o)).collect();
