@@ -14,8 +14,8 @@ fn reynolds() -> FilmOptions {
 }
 
 fn rb_rows() -> Vec<[f64; 4]> {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/reference/raimondi_boyd_full_journal_bearing.csv");
-    let text = std::fs::read_to_string(path).expect("Raimondi & Boyd table in ../shared/reference");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/raimondi_boyd_full_journal_bearing.csv");
+    let text = std::fs::read_to_string(path).expect("Raimondi & Boyd table in tests/data (carried in the repository)");
     text.lines()
         .filter(|l| !l.starts_with('#') && !l.starts_with("l_over_d") && !l.trim().is_empty())
         .map(|l| {
