@@ -6,9 +6,9 @@
 //! minute in the README.
 use criterion::{criterion_group, criterion_main, Criterion};
 use oilfilm::backend::{make_backend, SolverKind, SolverParams};
-use oilfilm::runner::{cases, run_case};
-use oilfilm::scheduler::run_lockstep;
-use oilfilm::study::Study;
+use oilfilm::run::{cases, run_case};
+use oilfilm::run::lockstep::run_lockstep;
+use oilfilm::run::Plan as Study;
 use rayon::prelude::*;
 use std::time::Duration;
 

@@ -57,46 +57,8 @@ use std::sync::Arc;
 /// parameters grows quickly, and every kept point is a parsed study in memory.
 pub const MAX_POINTS: usize = 1_000_000;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Sampler {
-    /// Default: the explicit grid is what a hand-made study meant.
-    #[default]
-    Factorial,
-    Lhs,
-    Sobol,
-}
-
-impl Sampler {
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            Sampler::Factorial => "factorial",
-            Sampler::Lhs => "lhs",
-            Sampler::Sobol => "sobol",
-        }
-    }
-}
-
-/// The `[sweep]` section as written.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SweepSection {
-    #[serde(default)]
-    pub sampler: Sampler,
-    /// Points drawn by lhs/sobol (required there; factorial takes all combinations).
-    #[serde(default)]
-    pub samples: Option<usize>,
-    /// Seed of lhs permutations / the sobol shift. Default 0 (any fixed value is
-    /// reproducible; 0 just names "not chosen").
-    #[serde(default)]
-    pub seed: u64,
-    /// Parameter → levels (resolved in the order of the file).
-    pub parameters: toml::Table,
-    #[serde(default)]
-    pub zip: Vec<Vec<String>>,
-    #[serde(default)]
-    pub constraints: Vec<String>,
-}
+/// The `[sweep]` section and its sampler are file data, defined with the study.
+pub use crate::study::{fnv_hex, machine_key, Sampler, SweepSection};
 
 /// One value of a parameter.
 #[derive(Debug, Clone, PartialEq)]
@@ -257,29 +219,6 @@ fn is_key_line(l: &str, key: &str) -> bool {
         return false;
     };
     rest.trim_start().starts_with('=')
-}
-
-/// FNV-1a of a text, hex (the hash `Study::hash` uses).
-pub fn fnv_hex(text: &str) -> String {
-    let mut h: u64 = 0xcbf29ce484222325;
-    for b in text.bytes() {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x100000001b3);
-    }
-    format!("{h:016x}")
-}
-
-/// Machine key of a study tree: everything but the hybrid design, the names, the output
-/// options, the sweep and the speed.
-pub fn machine_key(tree: &toml::Table) -> String {
-    let mut t = tree.clone();
-    for k in ["study", "output", "hybrid", "sweep"] {
-        t.remove(k);
-    }
-    if let Some(toml::Value::Table(m)) = t.get_mut("machine") {
-        m.remove("speed_rpm");
-    }
-    fnv_hex(&toml::Value::Table(t).to_string())
 }
 
 // ---------------------------------------------------------------------------------------
@@ -1255,7 +1194,6 @@ impl ResolvedDesign {
             s.hybrid = study.hybrid.clone();
         }
         s.sweep = None;
-        s.design = None;
         s.source = study.source.clone();
         s
     }
@@ -1266,63 +1204,3 @@ impl ResolvedDesign {
     }
 }
 
-/// What `plan` found and wrote.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PlanReport {
-    /// Cases with a hybrid design (or every case of a study without `[hybrid]`).
-    pub candidates: usize,
-    /// Conventional baselines (one per machine and speed).
-    pub baselines: usize,
-    pub dropped: usize,
-    pub cases: usize,
-    pub path: std::path::PathBuf,
-    pub study_hash: String,
-    pub seed: Option<u64>,
-}
-
-impl std::fmt::Display for PlanReport {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{} candidates ({} dropped by constraints), {} conventional baseline{}: {} cases", self.candidates, self.dropped, self.baselines, if self.baselines == 1 { "" } else { "s" }, self.cases)
-    }
-}
-
-/// Counts of a study's cases: (candidates, baselines, dropped).
-pub fn counts(study: &Study) -> (usize, usize, usize) {
-    let cases = crate::runner::cases(study);
-    let baselines = if study.hybrid.is_some() { cases.iter().filter(|c| c.design.rows.is_empty()).count() } else { 0 };
-    (cases.len() - baselines, baselines, study.design.as_ref().map_or(0, |d| d.dropped))
-}
-
-/// Writes the resolved design — one row per case as `run` would number them, with every
-/// parameter — to `<out>/design.parquet` (metadata: study name, hash, sampler, seed,
-/// counts), without running anything.
-pub fn write_plan(study: &Study, out: &std::path::Path) -> Result<PlanReport, crate::results::ResultsError> {
-    use crate::results::{to_frame, write_parquet, ResultsError};
-    let cases = crate::runner::cases(study);
-    let rows: Vec<crate::results::Row> = cases
-        .iter()
-        .map(|c| {
-            let mut r = crate::runner::design_row(study, c);
-            r.set("kind", if study.hybrid.is_some() && c.design.rows.is_empty() { "baseline" } else { "candidate" });
-            r
-        })
-        .collect();
-    let (candidates, baselines, dropped) = counts(study);
-    let d = study.design.as_deref();
-    let meta = vec![
-        ("oilfilm_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
-        ("study_name".to_string(), study.study.name.clone()),
-        ("study_hash".to_string(), study.hash()),
-        ("sampler".to_string(), d.map_or("none", |d| d.sampler.as_str()).to_string()),
-        ("seed".to_string(), d.map(|d| d.seed.to_string()).unwrap_or_default()),
-        ("points".to_string(), d.map_or(cases.len(), |d| d.points).to_string()),
-        ("candidates".to_string(), candidates.to_string()),
-        ("dropped".to_string(), dropped.to_string()),
-        ("baselines".to_string(), baselines.to_string()),
-        ("study_toml".to_string(), study.source.as_ref().map(|s| s.1.clone()).unwrap_or_default()),
-    ];
-    std::fs::create_dir_all(out).map_err(|source| ResultsError::Io { path: out.to_path_buf(), source })?;
-    let path = out.join("design.parquet");
-    write_parquet(&path, &mut to_frame(&rows)?, &meta)?;
-    Ok(PlanReport { candidates, baselines, dropped, cases: cases.len(), path, study_hash: study.hash(), seed: d.map(|d| d.seed) })
-}

@@ -61,6 +61,13 @@ impl std::str::FromStr for GridSpec {
     }
 }
 
+impl std::fmt::Display for GridSpec {
+    /// As a study file writes it: `90x21`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}x{}", self.n_theta, self.n_z)
+    }
+}
+
 impl GridSpec {
     pub fn validate(&self) -> Result<(), GridError> {
         if self.n_theta < 8 || self.n_theta > 4096 || self.n_theta % 2 != 0 {

@@ -8,15 +8,35 @@
 //! bearing centre, X along the cylinder axis; bearing angle Θ is measured from +X
 //! towards +Y, which is also the positive sense of crank/journal rotation (θc, Ω).
 
-pub mod backend;
+// Physics, bottom up: geometry and grid → the modified Reynolds equation → film results →
+// solver backends (LU, SOR, GPU) → closed forms and static points; the machine (mechanism,
+// loads, injection rules, injectors, rotor) → the coupled cycle (case II) and the flexible
+// crankshaft (case III).
 pub mod bearing;
 pub mod cavitation;
-pub mod closed_form;
-pub mod film;
-pub mod gpu;
 pub mod grid;
 pub mod reynolds;
+pub mod film;
+pub mod backend;
+pub mod gpu;
+pub mod closed_form;
 pub mod statics;
+pub mod mechanism;
+pub mod loads;
+pub mod injection;
+pub mod injector;
+pub mod rotor;
+pub mod cycle;
+pub mod flexible;
+
+// Data: study files, design spaces, result tables, figures.
+pub mod study;
+pub mod results;
+pub mod design;
+pub mod plot;
+
+// The application layer: plans, cases, lockstep, sweeps (see ARCHITECTURE.md).
+pub mod run;
 
 pub use backend::{make_backend, FilmBackend, FilmProblem, SolverKind, SolverParams};
 pub use bearing::{Bearing, JournalState, Orifice};
@@ -24,17 +44,3 @@ pub use cavitation::Cavitation;
 pub use film::FilmResult;
 pub use grid::{Grid, GridSpec};
 pub use reynolds::{CircumferentialBoundary, FilmError, FilmOptions};
-pub mod injection;
-pub mod injector;
-pub mod loads;
-pub mod mechanism;
-pub mod cycle;
-pub mod flexible;
-pub mod design;
-pub mod rotor;
-pub mod plot;
-pub mod results;
-pub mod runner;
-pub mod scheduler;
-pub mod study;
-pub mod sweep;

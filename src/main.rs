@@ -279,7 +279,7 @@ fn run_static(a: StaticArgs) -> Result<()> {
 }
 
 fn run_study(a: RunArgs) -> Result<()> {
-    let mut study = oilfilm::study::Study::from_file(&a.study)?;
+    let mut study = oilfilm::run::Plan::from_file(&a.study)?;
     if let Some(b) = a.backend {
         study.film.backend = b;
     }
@@ -288,19 +288,19 @@ fn run_study(a: RunArgs) -> Result<()> {
     eprintln!("{line}");
     let out = a.out.unwrap_or_else(|| std::path::PathBuf::from("out").join(&study.study.name));
     let shard = match &a.shard {
-        Some(s) => oilfilm::sweep::Shard::parse(s)?,
-        None => oilfilm::sweep::Shard::from_env(|k| std::env::var(k).ok())?.unwrap_or_default(),
+        Some(s) => oilfilm::run::Shard::parse(s)?,
+        None => oilfilm::run::Shard::from_env(|k| std::env::var(k).ok())?.unwrap_or_default(),
     };
     if !(a.flush_s >= 0.0) {
         bail!("--flush-s = {} is out of range: ≥ 0", a.flush_s);
     }
-    let cases = oilfilm::runner::cases(&study);
+    let cases = oilfilm::run::cases(&study);
     let mine = cases.iter().filter(|c| shard.owns(c.candidate_id)).count();
     let sh = if shard.count > 1 { format!(", shard {shard}: {mine} of them") } else { String::new() };
     eprintln!("oilfilm run: {} — {} case(s){sh}, film {:?}/{:?}, solver {:?}, {} steps per cycle", study.study.name, cases.len(), study.film.model, study.film.cavitation, study.film.solver, study.integration.steps_per_cycle);
     let t0 = std::time::Instant::now();
-    let opts = oilfilm::sweep::RunOptions { shard, resume: a.resume, flush_s: a.flush_s, ..Default::default() };
-    let rep = oilfilm::sweep::run(&study, &out, &opts)?;
+    let opts = oilfilm::run::RunOptions { shard, resume: a.resume, flush_s: a.flush_s, ..Default::default() };
+    let rep = oilfilm::run::run(&study, &out, &opts)?;
     let Some(m) = &rep.merged else {
         eprintln!(
             "shard {shard}: {} candidate(s) run, {} failed, {} found done, in {:.1} s; parts in {}/parts — `oilfilm merge {}` once every shard is done",
@@ -338,10 +338,10 @@ fn print_summary(rows: &[oilfilm::results::Row]) {
     };
     println!("{:<28} {:>8} {:>5} {:>10} {:>9} {:>10} {:>9} {:>11} {:>9} {:>7}", "case", "status", "rank", "h_min µm", "at °", "p_max MPa", "at °", "P_f W", "vrms mm/s", "cycles");
     for r in rows {
-        if s(r, "status") == "ok" {
+        if oilfilm::run::Status::of(r) == Some(oilfilm::run::Status::Ok) {
             println!(
                 "{:<28} {:>8} {:>5} {:>10.3} {:>9.1} {:>10.3} {:>9.1} {:>11.3} {:>9.3} {:>7}",
-                s(r, "label"), "ok", s(r, "rank"), f(r, "h_min_um"), f(r, "h_min_crank_deg"), f(r, "p_max_mpa"), f(r, "p_max_crank_deg"), f(r, "friction_power_w"), f(r, "vrms_mm_s"), s(r, "cycles")
+                s(r, "label"), oilfilm::run::Status::Ok.as_str(), s(r, "rank"), f(r, "h_min_um"), f(r, "h_min_crank_deg"), f(r, "p_max_mpa"), f(r, "p_max_crank_deg"), f(r, "friction_power_w"), f(r, "vrms_mm_s"), s(r, "cycles")
             );
         } else {
             println!("{:<28} {:>8} {}", s(r, "label"), s(r, "status"), s(r, "error"));
@@ -354,7 +354,7 @@ fn main() {
     let r = match cli.command {
         Command::Static(a) => run_static(a),
         Command::Run(a) => run_study(a),
-        Command::Merge { dir, partial } => oilfilm::sweep::merge(&dir, partial).map(|m| {
+        Command::Merge { dir, partial } => oilfilm::run::merge(&dir, partial).map(|m| {
             if !m.missing.is_empty() {
                 eprintln!("warning: {} candidate(s) missing (--partial)", m.missing.len());
             }
@@ -363,7 +363,7 @@ fn main() {
         Command::Plot(a) => run_plot(a),
         Command::Report(a) => run_report(a),
         Command::Rank { results, by, ascending, top, filter } => (|| -> Result<()> {
-            let mut lf = oilfilm::results::scan_summaries(&results)?;
+            let mut lf = oilfilm::run::scan_summaries(&results)?;
             let names: Vec<String> = lf.collect_schema().map_err(|e| anyhow::anyhow!("{e}"))?.iter_names().map(|n| n.to_string()).collect();
             let by = by.unwrap_or_else(|| if names.iter().any(|n| n == "power_saving_w") { "power_saving_w".into() } else { "h_min_um".into() });
             if !names.contains(&by) {
@@ -373,15 +373,15 @@ fn main() {
             println!("{df}");
             Ok(())
         })(),
-        Command::Validate { study } => oilfilm::study::Study::from_file(&study).map(|s| {
-            let (candidates, baselines, dropped) = oilfilm::design::counts(&s);
+        Command::Validate { study } => oilfilm::run::Plan::from_file(&study).map(|s| {
+            let (candidates, baselines, dropped) = oilfilm::run::plan::counts(&s);
             println!("{}: ok — {} case(s): {candidates} candidates ({dropped} dropped by constraints), {baselines} conventional baseline(s)", study.display(), candidates + baselines);
         }).map_err(Into::into),
         Command::Plan { study, out } => (|| -> Result<()> {
-            let s = oilfilm::study::Study::from_file(&study)?;
+            let s = oilfilm::run::Plan::from_file(&study)?;
             let out = out.unwrap_or_else(|| std::path::PathBuf::from("out").join(&s.study.name));
             let t0 = std::time::Instant::now();
-            let rep = oilfilm::design::write_plan(&s, &out)?;
+            let rep = oilfilm::run::plan::write_plan(&s, &out)?;
             println!("{}: {rep}", study.display());
             let seed = rep.seed.map(|v| format!(", seed {v}")).unwrap_or_default();
             println!("wrote {} (study hash {}{seed}) in {:.2} s", rep.path.display(), rep.study_hash, t0.elapsed().as_secs_f64());

@@ -3,19 +3,24 @@
 //!
 //! Files are written atomically (to `<name>.tmp` in the same directory, then renamed), so a
 //! killed run never leaves a truncated table behind. Reading a results directory as the
-//! union of its parts is here too ([`scan_summaries`]); the part layout is [`crate::sweep`]'s.
+//! union of its parts is the run layer's (`crate::run::sweep::scan_summaries`), which knows
+//! the part layout.
 
 use polars::prelude::*;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
+/// Why a table could not be built, read or written.
 #[derive(Debug, Error)]
 pub enum ResultsError {
+    /// A file or directory could not be read or written.
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
+    /// Polars could not read or write a Parquet file.
     #[error("{path}: {source}")]
     Polars { path: PathBuf, source: PolarsError },
+    /// Rows or frames that do not fit together (types, columns, query).
     #[error("table: {0}")]
     Shape(String),
 }
@@ -23,8 +28,11 @@ pub enum ResultsError {
 /// One cell.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Value {
+    /// A float (units in the column name).
     F64(f64),
+    /// An integer (ids, counts).
     I64(i64),
+    /// Text (labels, status, errors).
     Str(String),
 }
 
@@ -59,9 +67,11 @@ impl From<String> for Value {
 pub struct Row(pub Vec<(String, Value)>);
 
 impl Row {
+    /// An empty row.
     pub fn new() -> Self {
         Row(vec![])
     }
+    /// Sets a cell (replacing one of the same name, else appending the column).
     pub fn set(&mut self, name: &str, v: impl Into<Value>) -> &mut Self {
         let v = v.into();
         if let Some(slot) = self.0.iter_mut().find(|(n, _)| n == name) {
@@ -71,8 +81,37 @@ impl Row {
         }
         self
     }
+    /// The cell of a column, if the row has it.
     pub fn get(&self, name: &str) -> Option<&Value> {
         self.0.iter().find(|(n, _)| n == name).map(|(_, v)| v)
+    }
+}
+
+/// A candidate's outcome: the `status` column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// It reached its periodic orbit; every result column is filled.
+    Ok,
+    /// It failed; `error` says why, result columns are NaN.
+    Failed,
+}
+
+impl Status {
+    /// The cell text: `ok` or `failed`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::Failed => "failed",
+        }
+    }
+
+    /// The status of a row (`None` when it has no known `status` cell).
+    pub fn of(r: &Row) -> Option<Status> {
+        match r.get("status") {
+            Some(Value::Str(s)) if s == "ok" => Some(Status::Ok),
+            Some(Value::Str(s)) if s == "failed" => Some(Status::Failed),
+            _ => None,
+        }
     }
 }
 
@@ -233,38 +272,6 @@ pub fn concat_diagonal(frames: Vec<DataFrame>) -> Result<DataFrame, ResultsError
     let mut out = out.unwrap_or_default();
     out.rechunk_mut();
     Ok(out)
-}
-
-/// The summaries of one or many result directories (or summary files) as one LazyFrame.
-///
-/// A directory with part files (`<dir>/parts/*.summary.parquet`, written while a sweep runs,
-/// one set per shard) is read as the union of its parts — de-duplicated by `candidate_id`,
-/// with the power-saving columns and `rank` derived over the whole union (see
-/// [`crate::sweep`]) — so an unfinished, resumed or sharded sweep ranks correctly before any
-/// merge. Parts of the same study found under several directories form one union. A
-/// directory without parts is read from its `summary.parquet`; a file is read as it is.
-pub fn scan_summaries(paths: &[PathBuf]) -> Result<LazyFrame, ResultsError> {
-    if paths.is_empty() {
-        return Err(ResultsError::Shape("no result directory given".into()));
-    }
-    let mut frames = vec![];
-    let mut parts: Vec<PathBuf> = vec![];
-    for p in paths {
-        if p.is_dir() {
-            let found = crate::sweep::summary_parts(p)?;
-            if found.is_empty() {
-                frames.push(read_parquet(&p.join("summary.parquet"))?);
-            } else {
-                parts.extend(found);
-            }
-        } else {
-            frames.push(read_parquet(p)?);
-        }
-    }
-    for u in crate::sweep::unions(&parts)? {
-        frames.push(u.summary_frame()?);
-    }
-    Ok(concat_diagonal(frames)?.lazy())
 }
 
 /// Parses a filter such as `h_min_um > 6 and status == "ok"`: comparisons of a column with

@@ -28,6 +28,7 @@ use crate::bearing::Bearing;
 use crate::cavitation::Cavitation;
 use crate::closed_form::FilmModel;
 use crate::cycle::CycleSettings;
+use crate::flexible::{CrankCase, RotorSection};
 use crate::grid::GridSpec;
 use crate::injection::{InjectionRule, PresetName};
 use crate::loads::CylinderPressure;
@@ -37,15 +38,20 @@ use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
+/// Why a study file was refused: each variant names the file and what is wrong.
 #[derive(Debug, Error)]
 pub enum StudyError {
+    /// The file is not a valid study (TOML syntax, unknown field, inconsistent section).
     #[error("{file}: {message}")]
     Parse { file: String, message: String },
+    /// A value out of its allowed range, with the line it is on.
     #[error("{file}:{line}: {field} = {value} is out of range: {allowed}")]
     Range { file: String, line: usize, field: String, value: String, allowed: String },
+    /// The file could not be read.
     #[error("{file}: {0}", file = .1)]
     Io(std::io::Error, String),
     /// A `[sweep]` problem that is not a value range (unknown parameter, bad constraint…).
+    /// Where and which sweep parameter, and what is wrong.
     #[error("{file}:{line}: {field}: {message}")]
     Sweep { file: String, line: usize, field: String, message: String },
 }
@@ -54,11 +60,14 @@ pub enum StudyError {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(untagged)]
 pub enum OneOrMany<T> {
+    /// One value.
     One(T),
+    /// Several values, one case each.
     Many(Vec<T>),
 }
 
 impl<T: Clone> OneOrMany<T> {
+    /// The values as a list.
     pub fn values(&self) -> Vec<T> {
         match self {
             OneOrMany::One(v) => vec![v.clone()],
@@ -67,6 +76,7 @@ impl<T: Clone> OneOrMany<T> {
     }
 }
 
+/// The thesis machine a study runs (mechanism, cylinder pressure, crank-angle origin).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum MachinePreset {
@@ -76,25 +86,33 @@ pub enum MachinePreset {
     Compressor,
 }
 
+/// How the crank speed is set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SpeedControl {
+    /// Constant crank speed (`speed_rpm`).
     #[default]
     Prescribed,
+    /// The crank follows its drive torque (a motor curve or a torque; the compressor preset has one).
     Drive,
 }
 
+/// The `[study]` section.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StudyInfo {
+    /// Name of the study: the default output directory and the label of its cases.
     pub name: String,
+    /// Free text, kept in the result metadata.
     #[serde(default)]
     pub description: String,
 }
 
+/// The `[machine]` section.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MachineSection {
+    /// The thesis machine.
     pub preset: MachinePreset,
     /// Crank speed(s), rpm. A list makes one case per value.
     pub speed_rpm: OneOrMany<f64>,
@@ -111,29 +129,36 @@ pub struct MachineSection {
     pub cylinder_pressure: Option<CylinderPressure>,
 }
 
+/// The `[film]` section: film model, cavitation, grid and solver.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FilmSection {
+    /// Finite-difference film (default) or a closed form (short, long).
     #[serde(default)]
     pub model: FilmModel,
+    /// Cavitation model (default Gumbel, the thesis's choice, §3.3.3).
     #[serde(default)]
     pub cavitation: Cavitation,
+    /// Where the film starts around the circumference (periodic, or p = 0 at the largest gap).
     #[serde(default)]
     pub boundary: CircumferentialBoundary,
-    /// `<n_theta>x<n_z>`; default 90x21 (the thesis's converged grid).
-    #[serde(default = "default_grid")]
-    pub grid: String,
+    /// `<n_theta>x<n_z>` in the file, parsed once here; default 90x21 (the thesis's
+    /// converged grid).
+    #[serde(default, deserialize_with = "grid_from_str")]
+    pub grid: GridSpec,
+    /// Film solver: sor (default), lu or gpu.
     #[serde(default)]
     pub solver: SolverKind,
     /// Where film solves run: cpu (default) | gpu | auto (hardware GPU if present).
     #[serde(default)]
     pub backend: crate::backend::Backend,
+    /// Solver tolerance, iteration limit and relaxation.
     #[serde(default)]
     pub solver_params: SolverParams,
     /// How candidates share film solves: `auto` (default: lockstep on the GPU, where one
     /// dispatch of many grids beats many tiny ones; one backend per candidate on the CPU,
     /// where rayon over candidates needs no synchronisation per solve), `lockstep`, or
-    /// `per_candidate`. Results are the same either way (`src/scheduler.rs`).
+    /// `per_candidate`. Results are the same either way (`src/run/lockstep.rs`).
     #[serde(default)]
     pub schedule: Schedule,
     /// Candidates in flight in a lockstep batch. 256: fills a GPU with 90×21 grids (one
@@ -146,9 +171,12 @@ pub struct FilmSection {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Schedule {
+    /// Lockstep on the GPU, one backend per candidate on the CPU.
     #[default]
     Auto,
+    /// Every candidate in flight shares one backend.
     Lockstep,
+    /// Each candidate owns a backend (rayon over candidates).
     PerCandidate,
 }
 
@@ -156,8 +184,10 @@ fn default_lockstep_batch() -> usize {
     256
 }
 
-fn default_grid() -> String {
-    "90x21".into()
+/// `film.grid` as written (`"90x21"`), with the grid's own range message when it is bad.
+fn grid_from_str<'de, D: serde::Deserializer<'de>>(d: D) -> Result<GridSpec, D::Error> {
+    let text = String::deserialize(d)?;
+    text.parse().map_err(|e: crate::grid::GridError| serde::de::Error::custom(format!("film.grid = \"{text}\" is out of range: {e}")))
 }
 
 impl Default for FilmSection {
@@ -166,7 +196,7 @@ impl Default for FilmSection {
             model: FilmModel::default(),
             cavitation: Cavitation::default(),
             boundary: CircumferentialBoundary::default(),
-            grid: default_grid(),
+            grid: GridSpec::default(),
             solver: SolverKind::default(),
             backend: crate::backend::Backend::default(),
             solver_params: SolverParams::default(),
@@ -180,6 +210,7 @@ impl Default for FilmSection {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LayoutSpec {
+    /// Layout name (the `layout` column).
     pub name: String,
     /// Bearing angle Θₒ of each row, degrees (Θ from +X in the sense of rotation).
     pub angles_deg: Vec<f64>,
@@ -189,7 +220,9 @@ pub struct LayoutSpec {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RuleGrid {
+    /// Rule presets, crossed with the pressures.
     pub presets: Vec<PresetName>,
+    /// High injection levels, MPa.
     pub p_high_mpa: Vec<f64>,
     /// Low level for the presets that have one (R1, HRC); others inject nothing outside.
     #[serde(default)]
@@ -200,7 +233,9 @@ pub struct RuleGrid {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RowSpec {
+    /// Bearing angle Θₒ of the row, degrees.
     pub angle_deg: f64,
+    /// The row's injection rule.
     pub rule: InjectionRule,
 }
 
@@ -208,10 +243,12 @@ pub struct RowSpec {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CaseSpec {
+    /// Design name (the `layout` column).
     pub name: String,
     /// `rows` explicitly, or `table_6_2 = "c"` for the thesis's compressor case.
     #[serde(default)]
     pub rows: Vec<RowSpec>,
+    /// A thesis Table 6.2 compressor case (a–e) instead of `rows`.
     #[serde(default)]
     pub table_6_2: Option<char>,
 }
@@ -222,11 +259,14 @@ pub struct CaseSpec {
 pub struct HybridSection {
     /// Axial land ratio āb: distance of the orifice centre from the edge over the width.
     pub land_ratio: f64,
+    /// Orifice diameter, m.
     pub orifice_diameter_m: f64,
+    /// Orifice (feed hole) length, m.
     pub orifice_length_m: f64,
     /// Run the conventional bearing too (needed for the power-saving columns). Default true.
     #[serde(default = "yes")]
     pub include_conventional: bool,
+    /// Orifice layouts, crossed with the rules.
     #[serde(default)]
     pub layouts: Vec<LayoutSpec>,
     /// Explicit rules, crossed with `layouts`.
@@ -248,21 +288,184 @@ pub struct HybridSection {
     pub compare_prescribed: bool,
 }
 
-/// One resolved design: rows (angle, rule), with labels for the tables.
+/// Which bearing a design runs: the `layout` column.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Layout {
+    /// The conventional (plain, no orifices) bearing: every hybrid study's baseline.
+    Conventional,
+    /// A hybrid layout or case of `[hybrid]`, by the name the study gives it.
+    Named(String),
+    /// A crank model of a `[rotor]` study (case II or case III).
+    Crank(CrankCase),
+}
+
+impl Layout {
+    /// The table label: `conventional`, the layout's name, or `case II` / `case III`.
+    pub fn as_str(&self) -> &str {
+        match self {
+            Layout::Conventional => "conventional",
+            Layout::Named(n) => n,
+            Layout::Crank(c) => c.label(),
+        }
+    }
+}
+
+impl std::fmt::Display for Layout {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl PartialEq<&str> for Layout {
+    fn eq(&self, other: &&str) -> bool {
+        self.as_str() == *other
+    }
+}
+
+/// Which rule a design's first row follows: the `rule` column (thesis §6.2.2 names).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RuleKind {
+    /// No injection (the conventional bearing).
+    None,
+    /// A constant pressure.
+    Constant,
+    /// A two-level crank-angle window.
+    CrankWindow,
+    /// A two-level journal-attitude window.
+    AttitudeWindow,
+    /// A tabulated pressure over the crank angle.
+    Table,
+    /// A named thesis preset (R1–R4, HRC…).
+    Preset(PresetName),
+}
+
+impl RuleKind {
+    /// The kind of a rule.
+    pub fn of(rule: &InjectionRule) -> RuleKind {
+        match rule {
+            InjectionRule::None => RuleKind::None,
+            InjectionRule::Constant { .. } => RuleKind::Constant,
+            InjectionRule::CrankWindow { .. } => RuleKind::CrankWindow,
+            InjectionRule::AttitudeWindow { .. } => RuleKind::AttitudeWindow,
+            InjectionRule::Table { .. } => RuleKind::Table,
+            InjectionRule::Preset { name, .. } => RuleKind::Preset(*name),
+        }
+    }
+
+    /// The table label (`R1`…`R4`, `HRC-b`, `constant`, `none`, …), as [`InjectionRule::label`].
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            RuleKind::None => "none",
+            RuleKind::Constant => "constant",
+            RuleKind::CrankWindow => "crank_window",
+            RuleKind::AttitudeWindow => "attitude_window",
+            RuleKind::Table => "table",
+            RuleKind::Preset(n) => n.as_str(),
+        }
+    }
+}
+
+impl std::fmt::Display for RuleKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl PartialEq<&str> for RuleKind {
+    fn eq(&self, other: &&str) -> bool {
+        self.as_str() == *other
+    }
+}
+
+/// How a design's injection pressures are made: the `injection` column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Injection {
+    /// Nothing injected (the conventional bearing, crank models).
+    None,
+    /// The rule's pressure is applied at the orifices directly.
+    Prescribed,
+    /// An injector model (thesis §4.2, §5.1.5) turns the rule's drive into pressure.
+    Model(InjectorModel),
+}
+
+/// The injector models of `[hybrid] injector`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InjectorModel {
+    /// Piezo-actuated injector, full model.
+    Piezo,
+    /// Piezo-actuated injector, reduced model.
+    PiezoSimple,
+    /// Cam-driven mechanical injector, full model.
+    Mechanical,
+    /// Cam-driven mechanical injector, reduced model.
+    MechanicalSimple,
+}
+
+impl InjectorModel {
+    /// The model of an injector specification.
+    pub fn of(spec: &crate::injector::InjectorSpec) -> InjectorModel {
+        use crate::injector::InjectorSpec;
+        match spec {
+            InjectorSpec::Piezo { .. } => InjectorModel::Piezo,
+            InjectorSpec::PiezoSimple { .. } => InjectorModel::PiezoSimple,
+            InjectorSpec::Mechanical { .. } => InjectorModel::Mechanical,
+            InjectorSpec::MechanicalSimple { .. } => InjectorModel::MechanicalSimple,
+        }
+    }
+}
+
+impl Injection {
+    /// The table label: `none`, `prescribed`, or the injector model (`piezo`, …).
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Injection::None => "none",
+            Injection::Prescribed => "prescribed",
+            Injection::Model(InjectorModel::Piezo) => "piezo",
+            Injection::Model(InjectorModel::PiezoSimple) => "piezo_simple",
+            Injection::Model(InjectorModel::Mechanical) => "mechanical",
+            Injection::Model(InjectorModel::MechanicalSimple) => "mechanical_simple",
+        }
+    }
+}
+
+impl std::fmt::Display for Injection {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl PartialEq<&str> for Injection {
+    fn eq(&self, other: &&str) -> bool {
+        self.as_str() == *other
+    }
+}
+
+/// One design of a study: rows (angle, rule), with labels for the tables.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Design {
-    pub layout: String,
-    pub rule: String,
-    /// Injector model label, or "prescribed".
-    pub injection: String,
+    /// Which bearing: conventional, a named hybrid layout, or a crank model.
+    pub layout: Layout,
+    /// The rule of the first row (the rows of a `[[hybrid.cases]]` design may differ).
+    pub rule: RuleKind,
+    /// How the pressures are made.
+    pub injection: Injection,
+    /// Orifice rows: bearing angle Θₒ (degrees) and the row's injection rule.
     pub rows: Vec<(f64, InjectionRule)>,
+    /// Highest level of the rows' rules, MPa.
     pub p_high_mpa: f64,
+    /// Lowest level of the rows' rules, MPa.
     pub p_low_mpa: f64,
 }
 
 impl Design {
+    /// The conventional bearing: no orifices, nothing injected.
     pub fn conventional() -> Design {
-        Design { layout: "conventional".into(), rule: "none".into(), injection: "none".into(), rows: vec![], p_high_mpa: 0.0, p_low_mpa: 0.0 }
+        Design { layout: Layout::Conventional, rule: RuleKind::None, injection: Injection::None, rows: vec![], p_high_mpa: 0.0, p_low_mpa: 0.0 }
+    }
+
+    /// The design of a crank model in a `[rotor]` study.
+    pub fn crank(case: CrankCase) -> Design {
+        Design { layout: Layout::Crank(case), ..Design::conventional() }
     }
 }
 
@@ -296,7 +499,7 @@ impl HybridSection {
         for l in &self.layouts {
             for r in &rules {
                 let (hi, lo) = rule_levels(r);
-                out.push(Design { layout: l.name.clone(), rule: r.label().to_string(), injection: "prescribed".into(), rows: l.angles_deg.iter().map(|&a| (a, r.clone())).collect(), p_high_mpa: hi, p_low_mpa: lo });
+                out.push(Design { layout: Layout::Named(l.name.clone()), rule: RuleKind::of(r), injection: Injection::Prescribed, rows: l.angles_deg.iter().map(|&a| (a, r.clone())).collect(), p_high_mpa: hi, p_low_mpa: lo });
             }
         }
         for c in &self.cases {
@@ -311,16 +514,11 @@ impl HybridSection {
             let levels: Vec<(f64, f64)> = rows.iter().map(|(_, r)| rule_levels(r)).collect();
             let hi = levels.iter().map(|l| l.0).fold(0.0, f64::max);
             let lo = levels.iter().map(|l| l.1).fold(f64::INFINITY, f64::min);
-            let label = rows.first().map(|(_, r)| r.label().to_string()).unwrap_or_else(|| "none".into());
-            out.push(Design { layout: c.name.clone(), rule: label, injection: "prescribed".into(), rows, p_high_mpa: hi, p_low_mpa: if lo.is_finite() { lo } else { 0.0 } });
+            let rule = rows.first().map(|(_, r)| RuleKind::of(r)).unwrap_or(RuleKind::None);
+            out.push(Design { layout: Layout::Named(c.name.clone()), rule, injection: Injection::Prescribed, rows, p_high_mpa: hi, p_low_mpa: if lo.is_finite() { lo } else { 0.0 } });
         }
         if let Some(spec) = &self.injector {
-            let name = match spec {
-                crate::injector::InjectorSpec::Piezo { .. } => "piezo",
-                crate::injector::InjectorSpec::PiezoSimple { .. } => "piezo_simple",
-                crate::injector::InjectorSpec::Mechanical { .. } => "mechanical",
-                crate::injector::InjectorSpec::MechanicalSimple { .. } => "mechanical_simple",
-            };
+            let model = Injection::Model(InjectorModel::of(spec));
             let mut with = vec![];
             for d in out.into_iter() {
                 if d.rows.is_empty() {
@@ -330,7 +528,7 @@ impl HybridSection {
                 if self.compare_prescribed {
                     with.push(d.clone());
                 }
-                with.push(Design { injection: name.into(), ..d });
+                with.push(Design { injection: model, ..d });
             }
             out = with;
         }
@@ -338,6 +536,7 @@ impl HybridSection {
     }
 }
 
+/// The `[output]` section: which tables a run writes.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OutputSection {
@@ -366,16 +565,23 @@ impl Default for OutputSection {
     }
 }
 
+/// A study file: what machine, bearing, film model and integrator to run, and which designs.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Study {
+    /// `[study]`: name and description.
     pub study: StudyInfo,
+    /// `[machine]`: preset, speeds, mechanism and cylinder-pressure overrides.
     pub machine: MachineSection,
+    /// `[bearing]`: the (upper) bearing's geometry and oil.
     pub bearing: Bearing,
+    /// `[film]`: film model, cavitation, grid, solver, schedule.
     #[serde(default)]
     pub film: FilmSection,
+    /// `[integration]`: the coupled cycle's scheme, steps and tolerances.
     #[serde(default)]
     pub integration: CycleSettings,
+    /// `[output]`: which tables to write.
     #[serde(default)]
     pub output: OutputSection,
     /// Hybrid designs; absent: the conventional bearing only.
@@ -384,13 +590,11 @@ pub struct Study {
     /// Flexible crankshaft (case III, `crate::flexible`): runs case II and/or case III of
     /// the machine side by side; absent: case II only.
     #[serde(default)]
-    pub rotor: Option<crate::flexible::RotorSection>,
-    /// A design space: swept parameters, sampler, constraints (see `design`).
+    pub rotor: Option<RotorSection>,
+    /// A design space: swept parameters, sampler, constraints, as written; the run layer
+    /// resolves it (`crate::run::plan`).
     #[serde(default)]
-    pub sweep: Option<crate::design::SweepSection>,
-    /// The resolved sweep (candidate studies), computed when the file is read.
-    #[serde(skip)]
-    pub design: Option<std::sync::Arc<crate::design::ResolvedDesign>>,
+    pub sweep: Option<SweepSection>,
     /// Where the study came from and its text (for result metadata).
     #[serde(skip)]
     pub source: Option<(PathBuf, String)>,
@@ -410,6 +614,7 @@ fn line_of(text: &str, field: &str) -> usize {
 }
 
 impl Study {
+    /// Reads and validates a study file.
     pub fn from_file(path: &Path) -> Result<Study, StudyError> {
         let text = std::fs::read_to_string(path).map_err(|e| StudyError::Io(e, path.display().to_string()))?;
         Study::from_str_named(&text, &path.display().to_string()).map(|mut s| {
@@ -418,16 +623,11 @@ impl Study {
         })
     }
 
+    /// Parses and validates study text; `file` names it in messages. Resolves nothing: a `[sweep]` is resolved by the run layer (`crate::run::Plan`).
     pub fn from_str_named(text: &str, file: &str) -> Result<Study, StudyError> {
         let study: Study = toml::from_str(text).map_err(|e| StudyError::Parse { file: file.to_string(), message: e.to_string() })?;
         study.validate(text, file)?;
-        let mut study = Study { source: Some((PathBuf::from(file), text.to_string())), ..study };
-        if study.sweep.is_some() {
-            // Every candidate is parsed and validated now, so a bad swept value fails at
-            // `validate`/`plan` time like a bad hand-written one.
-            study.design = Some(std::sync::Arc::new(crate::design::resolve(&study, text, file)?));
-        }
-        Ok(study)
+        Ok(Study { source: Some((PathBuf::from(file), text.to_string())), ..study })
     }
 
     /// Checks ranges; `text` locates the line of a bad field.
@@ -453,7 +653,6 @@ impl Study {
             }
             other => StudyError::Parse { file: file.to_string(), message: other.to_string() },
         })?;
-        self.grid_spec().map_err(|e| range("film.grid", self.film.grid.clone(), &e.to_string()))?;
         let i = &self.integration;
         if !(36..=1_000_000).contains(&i.steps_per_cycle) {
             return Err(range("integration.steps_per_cycle", i.steps_per_cycle.to_string(), "36 ≤ steps_per_cycle ≤ 1000000"));
@@ -528,7 +727,7 @@ impl Study {
     pub fn designs(&self) -> Vec<Design> {
         match (&self.hybrid, &self.rotor) {
             (Some(h), _) => h.designs().unwrap_or_default(),
-            (None, Some(r)) => r.cases.iter().map(|&c| crate::flexible::design(c)).collect(),
+            (None, Some(r)) => r.cases.iter().map(|&c| Design::crank(c)).collect(),
             (None, None) => vec![Design::conventional()],
         }
     }
@@ -551,10 +750,6 @@ impl Study {
             }
         }
         b
-    }
-
-    pub fn grid_spec(&self) -> Result<GridSpec, crate::grid::GridError> {
-        self.film.grid.parse()
     }
 
     /// The slider-crank of this study (the preset's unless overridden).
@@ -583,14 +778,88 @@ impl Study {
 
     /// A stable hash of the study text (FNV-1a, hex), for result metadata and resumes.
     pub fn hash(&self) -> String {
-        crate::design::fnv_hex(self.source.as_ref().map(|s| s.1.as_str()).unwrap_or(""))
+        fnv_hex(self.source.as_ref().map(|s| s.1.as_str()).unwrap_or(""))
     }
 
-    /// Key of the machine this study runs (see `design::machine_key`): the hash of its file
+    /// Key of the machine this study runs (see [`machine_key`]): the hash of its file
     /// without the hybrid design, names, output options, sweep and speed; "" without a source.
     pub fn machine_key(&self) -> String {
-        self.source.as_ref().and_then(|s| toml::from_str::<toml::Table>(&s.1).ok()).map(|t| crate::design::machine_key(&t)).unwrap_or_default()
+        self.source.as_ref().and_then(|s| toml::from_str::<toml::Table>(&s.1).ok()).map(|t| machine_key(&t)).unwrap_or_default()
     }
+}
+
+// ---------------------------------------------------------------------------------------
+// The `[sweep]` section as written (resolved by `crate::design`) and the study hashes.
+
+/// How a `[sweep]` draws its points.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Sampler {
+    /// Default: the explicit grid is what a hand-made study meant.
+    #[default]
+    Factorial,
+    /// Latin hypercube (McKay et al. 1979), seeded.
+    Lhs,
+    /// The Sobol' sequence (Joe & Kuo 2008 directions), seeded shift.
+    Sobol,
+}
+
+impl Sampler {
+    /// The name as a study file writes it.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Sampler::Factorial => "factorial",
+            Sampler::Lhs => "lhs",
+            Sampler::Sobol => "sobol",
+        }
+    }
+}
+
+/// The `[sweep]` section as written.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSection {
+    /// The sampler (default factorial).
+    #[serde(default)]
+    pub sampler: Sampler,
+    /// Points drawn by lhs/sobol (required there; factorial takes all combinations).
+    #[serde(default)]
+    pub samples: Option<usize>,
+    /// Seed of lhs permutations / the sobol shift. Default 0 (any fixed value is
+    /// reproducible; 0 just names "not chosen").
+    #[serde(default)]
+    pub seed: u64,
+    /// Parameter → levels (resolved in the order of the file).
+    pub parameters: toml::Table,
+    /// Parameter groups varied together (pairs), not crossed.
+    #[serde(default)]
+    pub zip: Vec<Vec<String>>,
+    /// Expressions over parameter values a candidate must satisfy.
+    #[serde(default)]
+    pub constraints: Vec<String>,
+}
+
+/// FNV-1a of a text, hex (the hash `Study::hash` uses).
+pub fn fnv_hex(text: &str) -> String {
+    let mut h: u64 = 0xcbf29ce484222325;
+    for b in text.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    format!("{h:016x}")
+}
+
+/// Machine key of a study tree: everything but the hybrid design, the names, the output
+/// options, the sweep and the speed.
+pub fn machine_key(tree: &toml::Table) -> String {
+    let mut t = tree.clone();
+    for k in ["study", "output", "hybrid", "sweep"] {
+        t.remove(k);
+    }
+    if let Some(toml::Value::Table(m)) = t.get_mut("machine") {
+        m.remove("speed_rpm");
+    }
+    fnv_hex(&toml::Value::Table(t).to_string())
 }
 
 #[cfg(test)]
@@ -614,7 +883,7 @@ viscosity_pa_s = 0.05
     fn parses_with_defaults() {
         let s = Study::from_str_named(OK, "t.toml").unwrap();
         assert_eq!(s.machine.speed_rpm.values(), vec![2400.0, 3000.0]);
-        assert_eq!(s.grid_spec().unwrap(), GridSpec::default());
+        assert_eq!(s.film.grid, GridSpec::default());
     }
 
     #[test]

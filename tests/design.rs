@@ -2,8 +2,8 @@
 //! machine. No cycles run here: everything is resolved and tabulated only.
 use oilfilm::design::{latin_hypercube, sobol, sobol_raw, Constraint, Level};
 use oilfilm::results::{Row, Value};
-use oilfilm::runner::{add_power_saving, cases, design_row};
-use oilfilm::study::Study;
+use oilfilm::run::{add_power_saving, cases, plan::design_row};
+use oilfilm::run::Plan as Study;
 use polars::prelude::*;
 use std::process::Command;
 
@@ -212,7 +212,7 @@ fn any_setting_path_is_sweepable_and_lands_in_the_candidate_study() {
     // the [hybrid] section has no layouts.
     assert_eq!(cs.len(), 4);
     let c = cs[3].study.as_ref().unwrap();
-    assert_eq!((c.film.grid.as_str(), c.integration.steps_per_cycle, c.machine.speed_rpm.values()), ("40x9", 144, vec![2400.0]));
+    assert_eq!((c.film.grid.to_string().as_str(), c.integration.steps_per_cycle, c.machine.speed_rpm.values()), ("40x9", 144, vec![2400.0]));
     assert!((c.bearing.width_m - 0.030).abs() < 1e-15, "aspect ratio 0.5 of r = 30 mm");
     let keys: std::collections::HashSet<&str> = cs.iter().map(|c| c.machine_key.as_str()).collect();
     assert_eq!(keys.len(), 4);
@@ -330,7 +330,7 @@ fn design_space_study_plans_over_2000_candidates() {
     // Same cost per candidate as ice_hybrid_rules: same grid and steps.
     let r = bundled("ice_hybrid_rules");
     let c = cs[1].study.as_ref().unwrap();
-    assert_eq!((c.film.grid.as_str(), c.integration.steps_per_cycle), (r.film.grid.as_str(), r.integration.steps_per_cycle));
+    assert_eq!((c.film.grid.to_string().as_str(), c.integration.steps_per_cycle), (r.film.grid.to_string().as_str(), r.integration.steps_per_cycle));
 }
 
 #[test]

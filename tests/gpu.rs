@@ -378,7 +378,7 @@ fn coupled_engine_cycle_gpu_matches_cpu_within_1pct() {
 /// checked by `random_batch_with_injection_matches_cpu`; kept small for the software adapter.)
 #[test]
 fn lockstep_sweep_on_gpu_matches_cpu_within_1pct() {
-    use oilfilm::runner::{cases, run_case, CaseOutcome};
+    use oilfilm::run::{cases, run_case, CaseOutcome};
     let Some(mut g) = gpu_backend(SolverParams::default(), "lockstep_sweep_on_gpu_matches_cpu_within_1pct") else { return };
     let text = common::engine_head("gpu_lockstep", "[2400, 3000]")
         + r#"grid = "40x9"
@@ -387,11 +387,11 @@ steps_per_cycle = 180
 max_cycles = 3
 periodic_tol = 0.5
 "#;
-    let study = oilfilm::study::Study::from_str_named(&text, "gpu_lockstep.toml").unwrap();
+    let study = oilfilm::run::Plan::from_str_named(&text, "gpu_lockstep.toml").unwrap();
     let cs = cases(&study);
     assert_eq!(cs.len(), 2);
     let mut out: Vec<Option<CaseOutcome>> = vec![None; cs.len()];
-    let info = oilfilm::scheduler::run_lockstep(&study, &cs, g.as_mut(), 64, &mut |i, o| {
+    let info = oilfilm::run::lockstep::run_lockstep(&study, &cs, g.as_mut(), 64, &mut |i, o| {
         out[i] = Some(o);
         true
     });

@@ -345,18 +345,18 @@ fn reduced_ice_injector() -> String {
 }
 
 /// The reduced study and its results directory, run once (library API) for all tests.
-fn injector_run() -> &'static (oilfilm::study::Study, PathBuf) {
-    static RUN: OnceLock<(oilfilm::study::Study, PathBuf)> = OnceLock::new();
+fn injector_run() -> &'static (oilfilm::run::Plan, PathBuf) {
+    static RUN: OnceLock<(oilfilm::run::Plan, PathBuf)> = OnceLock::new();
     RUN.get_or_init(|| {
-        let study = oilfilm::study::Study::from_str_named(&reduced_ice_injector(), "ice_injector_reduced.toml").unwrap();
+        let study = oilfilm::run::Plan::from_str_named(&reduced_ice_injector(), "ice_injector_reduced.toml").unwrap();
         let t0 = std::time::Instant::now();
-        let outcomes = oilfilm::runner::run_all(&study);
+        let outcomes = oilfilm::run::run_all(&study);
         println!("reduced ice_injector: {} candidates in {:.1} s", outcomes.len(), t0.elapsed().as_secs_f64());
         for o in &outcomes {
             assert!(o.result.is_ok(), "{}: {:?}", o.case.label, o.result.as_ref().err());
         }
         let out = tmp("injector-run");
-        oilfilm::runner::write_results(&study, &outcomes, &out).unwrap();
+        oilfilm::run::write_results(&study, &outcomes, &out).unwrap();
         (study, out)
     })
 }
@@ -371,7 +371,7 @@ fn request(kind: PlotKind, candidates: &[i64], out: PathBuf, w: u32, h: u32) -> 
 }
 
 /// Candidate ids of the reduced run: conventional, f prescribed, f with the piezo injector.
-fn ids_by_injection(study: &oilfilm::study::Study) -> (i64, i64, i64) {
+fn ids_by_injection(study: &oilfilm::run::Plan) -> (i64, i64, i64) {
     let d = study.designs();
     let find = |layout: &str, inj: &str| d.iter().position(|d| d.layout == layout && d.injection == inj).unwrap_or_else(|| panic!("no design {layout}/{inj}")) as i64;
     (find("conventional", "none"), find("f", "prescribed"), find("f", "piezo"))
@@ -404,7 +404,7 @@ fn injector_plot_of_a_real_coupled_run_has_one_series_per_row() {
     // show the coupled case.
     let f = plot(dir, &request(PlotKind::Injector, &[presc, piezo], out.join("both.svg"), 900, 1000)).unwrap();
     let svg = std::fs::read_to_string(&f).unwrap();
-    let label = |id: i64| oilfilm::runner::cases(study)[id as usize].label.clone();
+    let label = |id: i64| oilfilm::run::cases(study)[id as usize].label.clone();
     assert!(svg.contains(&format!("{}, row 1 (Θ = 225°)", label(presc))) && svg.contains(&format!("{}, row 1 (Θ = 225°)", label(piezo))), "both candidates' rows in the legend");
     // A candidate without injector signals: a clear error naming the ones that have them.
     for id in [conv, presc] {

@@ -61,7 +61,7 @@ fn bad_study_names_file_line_field_value_and_range() {
 fn bundled_studies_validate() {
     for f in ["studies/ice_chl.toml", "studies/hrc_chl.toml"] {
         let p = concat!(env!("CARGO_MANIFEST_DIR"), "/").to_string() + f;
-        oilfilm::study::Study::from_file(std::path::Path::new(&p)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        oilfilm::run::Plan::from_file(std::path::Path::new(&p)).unwrap_or_else(|e| panic!("{f}: {e}"));
     }
 }
 
@@ -124,7 +124,7 @@ fn compressor_hybrid_cases_beat_conventional_and_pmax_is_the_injection_pressure(
 #[test]
 fn hybrid_validation_names_the_field() {
     let bad = HYBRID.replace("land_ratio = 0.2", "land_ratio = 0.7");
-    let e = oilfilm::study::Study::from_str_named(&bad, "hyb.toml").unwrap_err().to_string();
+    let e = oilfilm::run::Plan::from_str_named(&bad, "hyb.toml").unwrap_err().to_string();
     assert!(e.contains("hybrid.land_ratio = 0.7 is out of range: 0 < land_ratio < 0.5"), "{e}");
 }
 
@@ -133,8 +133,8 @@ fn hybrid_validation_names_the_field() {
 #[test]
 fn compressor_on_its_motor_curve_settles_near_the_operating_speed() {
     let text = HYBRID.split("[hybrid]").next().unwrap().replace("speed_rpm = 2980", "speed_rpm = 2980\nspeed_control = \"drive\"");
-    let study = oilfilm::study::Study::from_str_named(&text, "motor.toml").unwrap();
-    let outcomes = oilfilm::runner::run_all(&study);
+    let study = oilfilm::run::Plan::from_str_named(&text, "motor.toml").unwrap();
+    let outcomes = oilfilm::run::run_all(&study);
     let c = outcomes[0].result.as_ref().unwrap();
     let rpm: Vec<f64> = c.samples.iter().map(|s| s.speed_rad_s * 60.0 / (2.0 * std::f64::consts::PI)).collect();
     let (lo, hi) = rpm.iter().fold((f64::INFINITY, 0.0f64), |a, &v| (a.0.min(v), a.1.max(v)));
@@ -148,13 +148,13 @@ fn compressor_on_its_motor_curve_settles_near_the_operating_speed() {
 fn rank_orders_filters_and_reports_bad_requests() {
     let out = run_study(HYBRID, "rank");
     // Library API: the ranking is by power saving, best first, with a rank column.
-    let lf = oilfilm::results::scan_summaries(&[out.clone()]).unwrap();
+    let lf = oilfilm::run::scan_summaries(&[out.clone()]).unwrap();
     let df = oilfilm::results::rank(lf, "power_saving_w", false, Some("status == ok"), None).unwrap();
     let ps = f64_col(&df, "power_saving_w");
     assert!(ps.windows(2).all(|w| w[0] >= w[1]), "{ps:?}");
     assert_eq!(df.column("rank").unwrap().i64().unwrap().get(0), Some(1));
     // Filter keeps only the thick films.
-    let lf = oilfilm::results::scan_summaries(&[out.clone()]).unwrap();
+    let lf = oilfilm::run::scan_summaries(&[out.clone()]).unwrap();
     let h0 = f64_col(&read(&out.join("summary.parquet")), "h_min_um")[0];
     let df = oilfilm::results::rank(lf, "h_min_um", false, Some(&format!("h_min_um > {h0}")), None).unwrap();
     assert!(f64_col(&df, "h_min_um").iter().all(|&h| h > h0));
@@ -176,7 +176,7 @@ fn python_polars_client_sees_the_same_ranking() {
     let py = Command::new("python3").args([script, out.join("summary.parquet").to_str().unwrap()]).output().expect("python3 on PATH");
     assert!(py.status.success(), "python client failed (is polars installed? `python3 -m pip install polars`): {}", String::from_utf8_lossy(&py.stderr));
     let py_ids: Vec<i64> = String::from_utf8_lossy(&py.stdout).lines().map(|l| l.trim().parse().unwrap()).collect();
-    let lf = oilfilm::results::scan_summaries(&[out]).unwrap();
+    let lf = oilfilm::run::scan_summaries(&[out]).unwrap();
     let df = oilfilm::results::rank(lf, "power_saving_w", false, Some("status == ok"), None).unwrap();
     let rust_ids: Vec<i64> = df.column("candidate_id").unwrap().i64().unwrap().into_no_null_iter().collect();
     assert_eq!(py_ids, rust_ids);

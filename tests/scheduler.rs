@@ -1,10 +1,10 @@
-//! The lockstep scheduler (`src/scheduler.rs`): candidates batched onto one backend give
+//! The lockstep scheduler (`src/run/lockstep.rs`): candidates batched onto one backend give
 //! exactly the numbers of candidates run one by one with backends of their own, whatever
 //! the batch size; failures stay with their candidate; the GPU path runs a sweep in lockstep.
 use oilfilm::backend::{make_backend, SolverKind, SolverParams};
-use oilfilm::runner::{cases, run_all, run_case, uses_lockstep, CaseOutcome};
-use oilfilm::scheduler::run_lockstep;
-use oilfilm::study::Study;
+use oilfilm::run::{cases, run_all, run_case, uses_lockstep, CaseOutcome};
+use oilfilm::run::lockstep::run_lockstep;
+use oilfilm::run::Plan as Study;
 
 mod common;
 
@@ -29,7 +29,7 @@ rules = [ {{ kind = "preset", name = "R1", p_high_mpa = 10, p_low_mpa = 5 }}, {{
     Study::from_str_named(&text, "lockstep.toml").unwrap()
 }
 
-fn lockstep(study: &Study, batch: usize) -> (Vec<CaseOutcome>, oilfilm::scheduler::LockstepInfo) {
+fn lockstep(study: &Study, batch: usize) -> (Vec<CaseOutcome>, oilfilm::run::lockstep::LockstepInfo) {
     let cs = cases(study);
     let mut backend = make_backend(SolverKind::Sor, SolverParams::default()).unwrap();
     let mut out: Vec<Option<CaseOutcome>> = vec![None; cs.len()];
@@ -100,4 +100,36 @@ fn schedule_setting_selects_lockstep_and_run_all_matches() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("film.lockstep_batch") && e.contains("0") && e.contains("1 ≤ lockstep_batch"), "{e}");
+}
+
+/// `studies/hrc_flexible.toml` (case II and case III of the compressor, two bearings) on a
+/// coarse grid with few steps, in lockstep.
+fn flexible_lockstep_study() -> Study {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/studies/hrc_flexible.toml")).unwrap();
+    let text = text.replace("grid = \"90x21\"", "grid = \"36x9\"\nschedule = \"lockstep\"").replace("steps_per_cycle = 720", "steps_per_cycle = 180");
+    Study::from_str_named(&text, "hrc_flexible_lockstep.toml").unwrap()
+}
+
+#[test]
+fn case_iii_in_lockstep_sends_its_film_solves_through_the_shared_batch() {
+    let study = flexible_lockstep_study();
+    assert!(uses_lockstep(&study));
+    let cs = cases(&study);
+    assert_eq!(cs.iter().map(|c| c.design.layout.as_str()).collect::<Vec<_>>(), ["case II", "case III"]);
+    let (shared, info) = lockstep(&study, 8);
+    let alone: Vec<CaseOutcome> = cs.iter().map(|c| run_case(&study, c)).collect();
+    let solves: usize = shared.iter().map(|o| o.result.as_ref().expect("both cases converge").film_solves).sum();
+    // Every film solve of both candidates, case III's two bearings included, went through
+    // the shared backend's batches, and the two candidates shared batches.
+    assert_eq!(info.solves, solves, "{info:?}");
+    assert_eq!(info.max_batch, 2, "{info:?}");
+    assert!(info.batches < solves, "{info:?}");
+    // Case III carried both bearings through the batch: its result has both, and matches a
+    // backend of its own bit for bit.
+    let f = shared[1].flexible.as_ref().expect("case III result");
+    assert_eq!(f.bearings.len(), 2);
+    for (a, b) in shared.iter().zip(&alone) {
+        assert_eq!(a.result, b.result, "{}", a.case.label);
+        assert_eq!(a.flexible, b.flexible, "{}", a.case.label);
+    }
 }

@@ -122,7 +122,7 @@ fn killed_sweep_resumes_to_the_uninterrupted_result() {
     assert!(before < N, "the kill came too late to test anything ({before} parts)");
     assert!(!out.join("summary.parquet").exists());
     // Un-merged parts already rank (the derived columns come from the union).
-    let lf = oilfilm::results::scan_summaries(&[out.clone()]).unwrap();
+    let lf = oilfilm::run::scan_summaries(&[out.clone()]).unwrap();
     let partial = lf.collect().unwrap();
     assert_eq!(partial.height(), before, "{partial}");
 
@@ -165,7 +165,7 @@ fn three_shards_merged_equal_a_single_run() {
     oilfilm(&["run", st.to_str().unwrap(), "--out", o], &[("JOB_COMPLETION_INDEX", "2"), ("OILFILM_SHARD_COUNT", "3")]);
     // `rank` on the un-merged parts: the same order as the single run's ranking.
     let ranked = |p: &Path| {
-        let lf = oilfilm::results::scan_summaries(&[p.to_path_buf()]).unwrap();
+        let lf = oilfilm::run::scan_summaries(&[p.to_path_buf()]).unwrap();
         ids(&oilfilm::results::rank(lf, "power_saving_w", false, Some("status == ok"), None).unwrap())
     };
     assert_eq!(ranked(&out), ranked(&refd));

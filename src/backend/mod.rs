@@ -8,6 +8,8 @@
 
 pub mod lu;
 pub mod sor;
+pub mod handle;
+pub use handle::{CaseFilm, OwnBackend};
 
 use crate::bearing::{Bearing, JournalState};
 use crate::film::FilmResult;

@@ -2,25 +2,28 @@
 //! solves go to **one** backend as one batch — one GPU dispatch batch instead of one tiny
 //! dispatch per candidate, or rayon across the batch's grids on the CPU.
 //!
-//! Each candidate runs its ordinary cycle (`runner::run_case_with`) on a worker thread; its
-//! film calls go to a [`LockstepFilm`] handle that posts the problem to the coordinator
+//! Each candidate runs its ordinary cycle ([`super::case::run_case_with`], case II or case
+//! III alike) on a worker thread; its film calls go to a [`LockstepFilm`] handle that posts the problem to the coordinator
 //! (the calling thread) and blocks. The coordinator waits until every worker that is inside
 //! a candidate has posted its next solve, then calls `FilmBackend::solve_batch` once for all
 //! of them and answers each. A worker whose candidate reaches its periodic orbit, or fails,
-//! leaves the batch and takes the next candidate; its slot's warm start is released, so a
-//! candidate never starts from another candidate's field.
+//! leaves the batch and takes the next candidate; its slots' warm starts are released, so a
+//! candidate never starts from another candidate's field. Worker w owns the backend slots
+//! `w·k … w·k + k − 1`, k = [`slots_per_case`] (1, or 2 for the two bearings of a `[rotor]`
+//! study): a candidate's local slot s is backend slot `w·k + s`.
 //!
 //! Determinism: slots are independent in every backend (a grid's solve never reads another
 //! grid), and each candidate starts cold, so a candidate's numbers do not depend on the batch
 //! size, on which worker ran it, or on what else was in the batch — on the CPU they are
 //! bit-identical to running each candidate with a backend of its own (`tests/scheduler.rs`).
 
-use crate::backend::{FilmBackend, FilmProblem};
+use super::case::{run_case_with, CaseError, CaseOutcome};
+use super::plan::Case;
+use crate::backend::{CaseFilm, FilmBackend, FilmProblem};
 use crate::bearing::{Bearing, JournalState};
 use crate::film::FilmResult;
 use crate::grid::Grid;
 use crate::reynolds::{FilmError, FilmOptions};
-use crate::runner::{run_case_with, Case, CaseFilm, CaseOutcome};
 use crate::study::Study;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc::{channel, Receiver, Sender};
@@ -38,6 +41,7 @@ pub struct LockstepInfo {
 }
 
 impl LockstepInfo {
+    /// Mean solves per batch (0 before any batch).
     pub fn mean_batch(&self) -> f64 {
         if self.batches == 0 {
             0.0
@@ -61,37 +65,54 @@ enum Msg {
     Started,
     Solve(SolveRequest),
     Field { slot: usize, reply: Sender<Option<Vec<f64>>> },
-    Finished { slot: usize, index: usize, outcome: Box<CaseOutcome> },
+    Finished { slots: std::ops::Range<usize>, index: usize, outcome: Box<CaseOutcome> },
+}
+
+/// Backend slots a candidate of `study` uses: one per film bearing (2 for the upper and
+/// lower bearing of a `[rotor]` study's case III, else 1).
+pub fn slots_per_case(study: &Study) -> usize {
+    if study.rotor.is_some() { 2 } else { 1 }
 }
 
 /// A worker's film handle: posts each solve to the coordinator and waits for its answer.
 pub struct LockstepFilm {
+    /// The worker's first backend slot.
     slot: usize,
+    /// Local slots per candidate.
+    slots: usize,
     tx: Sender<Msg>,
-    // The case's bearing and grid are fixed for the whole cycle: shared once, not per solve.
-    cached: Option<(*const Bearing, *const Grid, Arc<Bearing>, Arc<Grid>)>,
+    // Each local slot's bearing and grid are fixed for the whole cycle: shared once, not
+    // per solve.
+    cached: Vec<Option<(*const Bearing, *const Grid, Arc<Bearing>, Arc<Grid>)>>,
 }
 
 impl CaseFilm for LockstepFilm {
     fn solve(&mut self, problem: &FilmProblem<'_>) -> Result<FilmResult, FilmError> {
         let (pb, pg) = (problem.bearing as *const Bearing, problem.grid as *const Grid);
-        let (bearing, grid) = match &self.cached {
+        if problem.slot >= self.slots {
+            return Err(FilmError::Backend(format!("local slot {} of a candidate with {} slot(s)", problem.slot, self.slots)));
+        }
+        let cached = &mut self.cached[problem.slot];
+        let (bearing, grid) = match cached {
             Some((b, g, ab, ag)) if *b == pb && *g == pg => (ab.clone(), ag.clone()),
             _ => {
                 let (ab, ag) = (Arc::new(problem.bearing.clone()), Arc::new(problem.grid.clone()));
-                self.cached = Some((pb, pg, ab.clone(), ag.clone()));
+                *cached = Some((pb, pg, ab.clone(), ag.clone()));
                 (ab, ag)
             }
         };
         let (reply, rx) = channel();
-        let req = SolveRequest { slot: self.slot, bearing, grid, options: *problem.options, state: problem.state, p_inj_pa: problem.p_inj_pa.to_vec(), reply };
+        let req = SolveRequest { slot: self.slot + problem.slot, bearing, grid, options: *problem.options, state: problem.state, p_inj_pa: problem.p_inj_pa.to_vec(), reply };
         self.tx.send(Msg::Solve(req)).map_err(|_| FilmError::Backend("lockstep coordinator stopped".into()))?;
         rx.recv().map_err(|_| FilmError::Backend("lockstep coordinator stopped".into()))?
     }
 
-    fn pressure_field(&mut self) -> Option<Vec<f64>> {
+    fn pressure_field(&mut self, slot: usize) -> Option<Vec<f64>> {
+        if slot >= self.slots {
+            return None;
+        }
         let (reply, rx) = channel();
-        self.tx.send(Msg::Field { slot: self.slot, reply }).ok()?;
+        self.tx.send(Msg::Field { slot: self.slot + slot, reply }).ok()?;
         rx.recv().ok().flatten()
     }
 }
@@ -115,13 +136,14 @@ pub fn run_lockstep(
     let next = AtomicUsize::new(0);
     let stop = std::sync::atomic::AtomicBool::new(false);
     let (tx, rx): (Sender<Msg>, Receiver<Msg>) = channel();
+    let k = slots_per_case(study);
     std::thread::scope(|scope| {
-        for slot in 0..workers {
+        for worker in 0..workers {
             let tx = tx.clone();
             let next = &next;
             let stop = &stop;
             std::thread::Builder::new()
-                .name(format!("oilfilm-lockstep-{slot}"))
+                .name(format!("oilfilm-lockstep-{worker}"))
                 .spawn_scoped(scope, move || loop {
                     let index = next.fetch_add(1, Ordering::Relaxed);
                     if index >= cases.len() || stop.load(Ordering::Relaxed) {
@@ -130,23 +152,16 @@ pub fn run_lockstep(
                     if tx.send(Msg::Started).is_err() {
                         break;
                     }
-                    let mut film = LockstepFilm { slot, tx: tx.clone(), cached: None };
+                    let mut film = LockstepFilm { slot: worker * k, slots: k, tx: tx.clone(), cached: vec![None; k] };
                     let case = &cases[index];
                     // A panic inside one candidate must not hang the batch: it becomes
                     // that candidate's failure row.
                     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_case_with(study, case, Some(&mut film))))
                         .unwrap_or_else(|p| {
                             let why = p.downcast_ref::<String>().cloned().or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_default();
-                            CaseOutcome {
-                                case: case.clone(),
-                                result: Err(format!("internal error (panic): {why}")),
-                                wall_s: 0.0,
-                                fields: vec![],
-                                injector_trace: Default::default(),
-                                flexible: None,
-                            }
+                            CaseOutcome::failed(case, CaseError::Panic(why))
                         });
-                    if tx.send(Msg::Finished { slot, index, outcome: Box::new(outcome) }).is_err() {
+                    if tx.send(Msg::Finished { slots: worker * k..(worker + 1) * k, index, outcome: Box::new(outcome) }).is_err() {
                         break;
                     }
                 })
@@ -170,9 +185,11 @@ fn coordinate(rx: Receiver<Msg>, backend: &mut dyn FilmBackend, on_done: &mut dy
             Msg::Field { slot, reply } => {
                 let _ = reply.send(backend.pressure_field(slot));
             }
-            Msg::Finished { slot, index, outcome } => {
+            Msg::Finished { slots, index, outcome } => {
                 busy -= 1;
-                backend.release(slot);
+                for slot in slots {
+                    backend.release(slot);
+                }
                 if !on_done(index, *outcome) {
                     stop.store(true, Ordering::Relaxed);
                 }

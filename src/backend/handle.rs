@@ -1,0 +1,36 @@
+//! A candidate's film handle: the one door through which a coupled cycle (case II's journal,
+//! or case III's two bearings) reaches a film solver.
+//!
+//! The cycle does not know whether its solves run on a backend of its own or join a batch
+//! shared with other candidates (the run layer's lockstep scheduler): both implement
+//! [`CaseFilm`]. A problem's `slot` is the candidate's *local* warm-start slot — 0 for the
+//! single bearing of case II, the bearing index (0 upper, 1 lower) for case III — and the
+//! handle maps it onto the backend's slots.
+
+use super::{FilmBackend, FilmProblem};
+use crate::film::FilmResult;
+use crate::reynolds::FilmError;
+
+/// A candidate's finite-film solver: one warm start per local slot.
+///
+/// Contract: `solve` answers exactly the given problem (grid, bearing, state, pressures) and
+/// may warm-start only from earlier solves of the same local slot of the same candidate;
+/// `pressure_field(slot)` returns that slot's last solved field (Pa, row-major `k·Nθ + j`).
+pub trait CaseFilm {
+    /// Solves one film problem; `problem.slot` is the candidate's local slot.
+    fn solve(&mut self, problem: &FilmProblem<'_>) -> Result<FilmResult, FilmError>;
+    /// The last solve's pressure field of local slot `slot` (Pa, `k·Nθ + j`).
+    fn pressure_field(&mut self, slot: usize) -> Option<Vec<f64>>;
+}
+
+/// A backend of the candidate's own: local slots are the backend's slots.
+pub struct OwnBackend(pub Box<dyn FilmBackend>);
+
+impl CaseFilm for OwnBackend {
+    fn solve(&mut self, problem: &FilmProblem<'_>) -> Result<FilmResult, FilmError> {
+        self.0.solve_batch(std::slice::from_ref(problem)).pop().expect("one result per problem")
+    }
+    fn pressure_field(&mut self, slot: usize) -> Option<Vec<f64>> {
+        self.0.pressure_field(slot)
+    }
+}

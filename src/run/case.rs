@@ -1,0 +1,383 @@
+//! One candidate's coupled cycle: the slider-crank (case II, `crate::cycle`) or the
+//! flexible crankshaft on two bearings (case III, `crate::flexible`), with its film solves
+//! sent through one [`CaseFilm`] handle — a backend of the candidate's own, or the
+//! lockstep batch shared with other candidates ([`super::lockstep`]) — and, for hybrid
+//! designs, the injection rules (thesis §4.2.1, §6.2.2) and injector dynamics (§5.1.5).
+//!
+//! No physics is defined here: this module wires `mechanism`, `loads`, `injection`,
+//! `injector`, `cycle` and `flexible` together for one [`Case`] and records a failure as a
+//! typed [`CaseError`].
+
+use super::plan::Case;
+use crate::backend::{make_backend, CaseFilm, FilmProblem, OwnBackend};
+use crate::bearing::{Bearing, JournalState};
+use crate::closed_form::{self, FilmModel};
+use crate::cycle::{run_cycle, CycleError, CycleResult};
+use crate::film::FilmResult;
+use crate::flexible::{run_flexible_cycle, BearingFilms, CrankCase, FlexibleResult};
+use crate::grid::{Grid, GridError};
+use crate::injection::{InjectionRule, RuleInput};
+use crate::injector::{Injector, InjectorError, InjectorInput};
+use crate::mechanism::Drive;
+use crate::reynolds::{FilmError, FilmOptions};
+use crate::rotor::{Rotor, RotorError};
+use crate::study::{Design, Injection, Layout, SpeedControl, Study};
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::Instant;
+use thiserror::Error;
+
+/// Why a candidate failed. Its text is the summary's `error` column.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum CaseError {
+    /// The coupled cycle failed (film, mechanism, corrector, periodicity…).
+    #[error("{0}")]
+    Cycle(#[from] CycleError),
+    /// The study's grid does not fit the bearing.
+    #[error("{0}")]
+    Grid(#[from] GridError),
+    /// The film backend could not be built.
+    #[error("{0}")]
+    Backend(FilmError),
+    /// An injector model could not be built from its parameters.
+    #[error("injector: {0}")]
+    Injector(InjectorError),
+    /// The flexible crankshaft's finite-element model could not be built.
+    #[error("rotor: {0}")]
+    Rotor(RotorError),
+    /// A closed-form film model was asked to carry orifices.
+    #[error("film model {0:?} has no injection term; hybrid designs need model = \"finite\"")]
+    NoInjectionTerm(FilmModel),
+    /// A `[rotor]` design run on a study without `[rotor]`.
+    #[error("the study has no [rotor] section")]
+    NoRotor,
+    /// The candidate panicked (a bug): caught so the sweep goes on.
+    #[error("internal error (panic): {0}")]
+    Panic(String),
+}
+
+/// One pressure field kept for `fields.parquet`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SavedField {
+    /// Thesis crank angle θc the field was requested at, degrees.
+    pub crank_deg: f64,
+    /// Circumferential node angles Θ, degrees.
+    pub theta_deg: Vec<f64>,
+    /// Axial node positions z, mm.
+    pub z_mm: Vec<f64>,
+    /// Pressure, MPa, row-major `k·Nθ + j`.
+    pub p_mpa: Vec<f64>,
+}
+
+/// What a case produced.
+#[derive(Debug, Clone)]
+pub struct CaseOutcome {
+    /// The case that ran.
+    pub case: Case,
+    /// Its final periodic cycle (case III: the upper bearing's), or why it failed.
+    pub result: Result<CycleResult, CaseError>,
+    /// Wall-clock time of the case, s.
+    pub wall_s: f64,
+    /// Saved pressure fields of the final cycle.
+    pub fields: Vec<SavedField>,
+    /// Injector signals per step of the final cycle (key: mechanism angle's f64 bits → per
+    /// row: needle lift m, piezo displacement m), when an injector model runs.
+    pub injector_trace: HashMap<u64, Vec<(f64, f64)>>,
+    /// Case III (`[rotor]` studies): both bearings and the crank tilts; `result` then holds
+    /// the upper bearing's cycle.
+    pub flexible: Option<Arc<FlexibleResult>>,
+}
+
+impl CaseOutcome {
+    /// A case that failed before (or instead of) running.
+    pub fn failed(case: &Case, error: CaseError) -> CaseOutcome {
+        CaseOutcome { case: case.clone(), result: Err(error), wall_s: 0.0, fields: vec![], injector_trace: HashMap::new(), flexible: None }
+    }
+}
+
+/// Runs one case to its periodic orbit with a film backend of its own.
+pub fn run_case(study: &Study, case: &Case) -> CaseOutcome {
+    run_case_with(study, case, None)
+}
+
+/// Runs one case to its periodic orbit; its finite-film solves go to `film` (e.g. a
+/// lockstep handle of [`super::lockstep`]), or to a backend of its own when `None`.
+pub fn run_case_with(study: &Study, case: &Case, film: Option<&mut dyn CaseFilm>) -> CaseOutcome {
+    // A sweep candidate runs with its own study.
+    let study = case.study.as_deref().unwrap_or(study);
+    let t0 = Instant::now();
+    let mut fields = vec![];
+    let mut injector_trace = HashMap::new();
+    let mut flexible = None;
+    let result = if is_case_iii(study, &case.design) {
+        let r = run_case_iii(study, case.speed_rpm, film);
+        let upper = r.as_ref().map(|f| f.upper()).map_err(|e| e.clone());
+        flexible = r.ok().map(Arc::new);
+        upper
+    } else {
+        run_case_ii(study, case, film, &mut fields, &mut injector_trace)
+    };
+    if result.is_err() {
+        fields.clear();
+    }
+    CaseOutcome { case: case.clone(), result, wall_s: t0.elapsed().as_secs_f64(), fields, injector_trace, flexible }
+}
+
+/// The study's film options.
+fn film_options(study: &Study) -> FilmOptions {
+    FilmOptions { cavitation: study.film.cavitation, boundary: study.film.boundary }
+}
+
+/// The candidate's handle, or a backend of its own built into `own`.
+fn handle<'a, 'b: 'a>(study: &Study, film: Option<&'a mut (dyn CaseFilm + 'b)>, own: &'a mut Option<OwnBackend>) -> Result<&'a mut (dyn CaseFilm + 'a), CaseError> {
+    match film {
+        Some(f) => Ok(f),
+        None => {
+            let b = make_backend(study.film.solver, study.film.solver_params).map_err(CaseError::Backend)?;
+            Ok(own.insert(OwnBackend(b)))
+        }
+    }
+}
+
+/// Samples each row's rule once per time step (thesis §6.2.2, Fig. 6.20) at the thesis
+/// crank angle θc and the journal's attitude angle.
+///
+/// State-dependent rules (attitude windows) are sampled at the step's first film call — the
+/// predictor — and held, like a digital controller: evaluated inside the implicit corrector
+/// they make the film force discontinuous in the unknowns and stall Newton on the switching
+/// line (all R4 candidates did).
+struct RuleSampler<'a> {
+    rows: &'a [(f64, InjectionRule)],
+    /// Mechanism angle → thesis crank angle θc offset, degrees.
+    offset_deg: f64,
+    cycle_deg: f64,
+    /// Crank speed, rad/s.
+    omega: f64,
+    /// (step angle, attitude) held since the step's first call.
+    held: Option<(f64, f64)>,
+}
+
+impl RuleSampler<'_> {
+    /// Injection pressure of every row, Pa, at mechanism angle `deg` and journal state `s`.
+    fn pressures(&mut self, deg: f64, s: &JournalState) -> Vec<f64> {
+        let attitude = match self.held {
+            Some((d, a)) if d == deg => a,
+            _ => {
+                let a = s.y_m.atan2(s.x_m).to_degrees().rem_euclid(360.0);
+                self.held = Some((deg, a));
+                a
+            }
+        };
+        let input = RuleInput { crank_deg: (deg + self.offset_deg).rem_euclid(self.cycle_deg), cycle_deg: self.cycle_deg, attitude_deg: attitude, time_s: deg.to_radians() / self.omega };
+        self.rows.iter().map(|(_, r)| r.pressure_pa(&input)).collect()
+    }
+}
+
+/// Injector dynamics coupled to the film (thesis §5.1.5): one injector per row, advanced
+/// once per time step (at the step's first film call, the predictor) with the drive sampled
+/// at the step midpoint; its P_inj then feeds every film solve of the step.
+///
+/// The injector sees the row's outflow as the affine law Q = b·(P_inj − P_eff) linearised at
+/// the predictor state: two film solves (P_inj and P_inj + δ) give the slope b = ∂Q/∂P_inj of
+/// the orifice *and* film in series, and P_eff = P_inj − Q/b. Handing the injector the bare
+/// orifice conductance G with the last film's P_jb instead (Eq. 4.18 as written) makes the
+/// staggered coupling add a spurious capacity G·Δt — 10⁴× the injector's own V/β at 1°
+/// steps — so results drifted with the step; with b (film-limited, ~10³× smaller than G)
+/// the coupling is consistent and converges (tests/hybrid_findings.rs).
+struct InjectorCoupling<'a> {
+    rows: &'a [(f64, InjectionRule)],
+    injectors: Vec<Box<dyn Injector + Send>>,
+    offset_deg: f64,
+    cycle_deg: f64,
+    /// Crank speed, rad/s.
+    omega: f64,
+    /// Nominal step, degrees (the first step's length).
+    step_deg: f64,
+    /// Mechanism angle of the step the injectors were last advanced for.
+    last_step: Option<f64>,
+    /// Injection pressure of each row, Pa.
+    p_inj: Vec<f64>,
+    /// Film solves spent on the linearisation.
+    probes: usize,
+    /// Needle lift and piezo displacement per row, per step (see [`CaseOutcome`]).
+    trace: HashMap<u64, Vec<(f64, f64)>>,
+}
+
+/// Flow of row `i` (its two orifices), m³/s.
+fn row_flow(f: &FilmResult, i: usize) -> f64 {
+    f.q_inj_m3_s.iter().skip(2 * i).take(2).sum()
+}
+
+impl InjectorCoupling<'_> {
+    /// The rows' injection pressures for a film solve at mechanism angle `deg`; on the first
+    /// call of a step the injectors advance, linearising the film through `probe`.
+    fn pressures(&mut self, deg: f64, s: &JournalState, probe: &mut dyn FnMut(&[f64]) -> Result<FilmResult, FilmError>) -> Result<Vec<f64>, FilmError> {
+        if self.last_step == Some(deg) {
+            return Ok(self.p_inj.clone());
+        }
+        let (cycle_deg, omega, off) = (self.cycle_deg, self.omega, self.offset_deg);
+        // Step length in crank angle; the angle restarts each cycle.
+        let dd = self.last_step.map(|p| (deg - p).rem_euclid(cycle_deg)).filter(|d| *d > 0.0).unwrap_or(self.step_deg);
+        let prev = deg - dd;
+        let dt = dd.to_radians() / omega;
+        let mid = deg - 0.5 * dd;
+        let input_rule = RuleInput { crank_deg: (mid + off).rem_euclid(cycle_deg), cycle_deg, attitude_deg: s.y_m.atan2(s.x_m).to_degrees().rem_euclid(360.0), time_s: mid.to_radians() / omega };
+        let base = probe(&self.p_inj)?;
+        let mut sig = vec![];
+        for i in 0..self.injectors.len() {
+            // δ: 0.1 % of the pressure (≥ 10 kPa) — well inside the film's linear range.
+            let d = (1e-3 * self.p_inj[i].abs()).max(1e4);
+            let mut pp = self.p_inj.clone();
+            pp[i] += d;
+            let q0 = row_flow(&base, i);
+            let b = (row_flow(&probe(&pp)?, i) - q0) / d;
+            self.probes += 2;
+            let (g, p_eff) = if b.is_finite() && b > 0.0 {
+                (b, self.p_inj[i] - q0 / b)
+            } else {
+                // No film response (orifice fully cavitated): the bare orifice law.
+                let g: f64 = base.orifice_conductance_m3_s_pa.iter().skip(2 * i).take(2).sum();
+                (g, if g > 0.0 { self.p_inj[i] - q0 / g } else { 0.0 })
+            };
+            let drive = self.rows[i].1.injector_drive(&input_rule);
+            let input = InjectorInput::from_drive(prev.to_radians() / omega, drive, (mid + off).rem_euclid(cycle_deg), omega);
+            let out = self.injectors[i].step_linear(dt, &input, g, p_eff).map_err(|e| FilmError::Backend(format!("injector row {i}: {e}")))?;
+            self.p_inj[i] = out.p_inj_pa;
+            sig.push((out.needle_lift_m, out.piezo_disp_m));
+        }
+        self.trace.insert(deg.to_bits(), sig);
+        self.last_step = Some(deg);
+        Ok(self.p_inj.clone())
+    }
+}
+
+/// Case II: the slider-crank on the `[bearing]` film (thesis Ch. 5).
+fn run_case_ii(
+    study: &Study,
+    case: &Case,
+    film_handle: Option<&mut dyn CaseFilm>,
+    fields: &mut Vec<SavedField>,
+    injector_trace: &mut HashMap<u64, Vec<(f64, f64)>>,
+) -> Result<CycleResult, CaseError> {
+    let mut mech = study.mechanism();
+    // Prescribed speed unless the study asks the crank to follow its drive torque.
+    if study.machine.speed_control == SpeedControl::Prescribed {
+        mech.drive = Drive::ConstantSpeed;
+    }
+    let pressure = study.cylinder_pressure(case.speed_rpm);
+    let bearing = &study.hybrid_bearing(&case.design);
+    let opts = film_options(study);
+    let cycle_deg = pressure.cycle_deg();
+    let off = study.theta_c_offset_deg();
+    let omega = case.speed_rpm / 60.0 * 2.0 * std::f64::consts::PI;
+    let rows = &case.design.rows;
+    let mut rules = RuleSampler { rows, offset_deg: off, cycle_deg, omega, held: None };
+    let spec = study.hybrid.as_ref().and_then(|h| h.injector.clone()).filter(|_| case.design.injection != Injection::Prescribed && !rows.is_empty());
+    let injectors: Vec<Box<dyn Injector + Send>> = match &spec {
+        Some(sp) => rows.iter().map(|(_, r)| sp.build(r.max_pressure_pa())).collect::<Result<_, _>>().map_err(CaseError::Injector)?,
+        None => vec![],
+    };
+    let mut settings = study.integration;
+    settings.periodic_injection = !injectors.is_empty();
+    let step_deg = cycle_deg / study.integration.steps_per_cycle as f64;
+    let mut coupling = (!injectors.is_empty()).then(|| InjectorCoupling {
+        rows,
+        injectors,
+        offset_deg: off,
+        cycle_deg,
+        omega,
+        step_deg,
+        last_step: None,
+        p_inj: vec![0.0; rows.len()],
+        probes: 0,
+        trace: HashMap::new(),
+    });
+    let model = study.film.model;
+    if model != FilmModel::Finite {
+        if !rows.is_empty() {
+            return Err(CaseError::NoInjectionTerm(model));
+        }
+        let mut film = |_deg: f64, s: &JournalState| closed_form::solve(model, bearing, s);
+        return Ok(run_cycle(&mech, &pressure, case.speed_rpm, &mut film, &study.integration, bearing.clearance_m)?);
+    }
+    let grid = Grid::new(bearing, study.film.grid)?;
+    let mut own = None;
+    let backend = handle(study, film_handle, &mut own)?;
+    let want = &study.output.pressure_fields_deg;
+    let theta_deg: Vec<f64> = grid.theta.iter().map(|t| t.to_degrees()).collect();
+    let z_mm: Vec<f64> = grid.z.iter().map(|z| z * 1e3).collect();
+    let mut film = |deg: f64, s: &JournalState| -> Result<_, FilmError> {
+        let p = match coupling.as_mut() {
+            Some(c) => {
+                let b = &mut *backend;
+                c.pressures(deg, s, &mut |pv: &[f64]| b.solve(&FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: pv }))?
+            }
+            None => rules.pressures(deg, s),
+        };
+        let r = backend.solve(&FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: &p });
+        // Keep the field of the step nearest each requested angle; the last solve of a step
+        // is its accepted state, and the last cycle overwrites earlier ones, so the final
+        // cycle's field remains.
+        let tc = (deg + off).rem_euclid(cycle_deg);
+        for &w in want {
+            let d = (tc - w).rem_euclid(cycle_deg);
+            if (d.min(cycle_deg - d)) <= 0.5 * step_deg && r.is_ok() {
+                if let Some(f) = backend.pressure_field(0) {
+                    let pm: Vec<f64> = f.iter().map(|v| v * 1e-6).collect();
+                    match fields.iter_mut().find(|e| e.crank_deg == w) {
+                        Some(e) => e.p_mpa = pm,
+                        None => fields.push(SavedField { crank_deg: w, theta_deg: theta_deg.clone(), z_mm: z_mm.clone(), p_mpa: pm }),
+                    }
+                }
+            }
+        }
+        r
+    };
+    let mut c = run_cycle(&mech, &pressure, case.speed_rpm, &mut film, &settings, bearing.clearance_m)?;
+    if let Some(k) = coupling {
+        // The injector's linearisation solves are film solves too.
+        c.film_solves += k.probes;
+        *injector_trace = k.trace;
+    }
+    Ok(c)
+}
+
+/// Whether a study candidate is a case-III run.
+pub fn is_case_iii(study: &Study, design: &Design) -> bool {
+    study.rotor.is_some() && design.layout == Layout::Crank(CrankCase::CaseIii)
+}
+
+/// The two film bearings of a `[rotor]` study: `[bearing]` (upper) and the lower one.
+pub fn study_bearings(study: &Study) -> Vec<Bearing> {
+    let upper = study.bearing.clone();
+    let lower = study.rotor.as_ref().and_then(|r| r.lower_bearing.clone()).unwrap_or_else(|| upper.clone());
+    vec![upper, lower]
+}
+
+/// Case III at one speed: the flexible crankshaft on both bearings with the study's film
+/// model — finite: through `film` (local slot = bearing index), or a backend of its own
+/// when `None`; short/long: the closed forms.
+pub fn run_case_iii(study: &Study, speed_rpm: f64, film: Option<&mut dyn CaseFilm>) -> Result<FlexibleResult, CaseError> {
+    let sec = study.rotor.as_ref().ok_or(CaseError::NoRotor)?;
+    let mut mech = study.mechanism();
+    mech.drive = Drive::ConstantSpeed;
+    let pressure = study.cylinder_pressure(speed_rpm);
+    let rotor = Rotor::new(sec.rotor_spec()).map_err(CaseError::Rotor)?;
+    let bearings = study_bearings(study);
+    let opts = film_options(study);
+    let flex = sec.settings();
+    let run = |films: &mut dyn BearingFilms| run_flexible_cycle(&mech, &pressure, speed_rpm, &rotor, &bearings, films, &study.integration, &flex);
+    match study.film.model {
+        FilmModel::Finite => {
+            let grids = bearings.iter().map(|b| Grid::new(b, study.film.grid)).collect::<Result<Vec<_>, _>>()?;
+            let mut own = None;
+            let backend = handle(study, film, &mut own)?;
+            let mut films = |i: usize, _deg: f64, s: &JournalState| backend.solve(&FilmProblem { slot: i, bearing: &bearings[i], grid: &grids[i], options: &opts, state: *s, p_inj_pa: &[] });
+            Ok(run(&mut films)?)
+        }
+        m => {
+            let mut films = |i: usize, _deg: f64, s: &JournalState| closed_form::solve(m, &bearings[i], s);
+            Ok(run(&mut films)?)
+        }
+    }
+}

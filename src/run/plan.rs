@@ -1,0 +1,385 @@
+//! The plan of a run: a study file's cases, numbered, before anything runs.
+//!
+//! A [`Plan`] is a parsed and validated [`Study`] with its `[sweep]` resolved into candidate
+//! studies (`crate::design`); [`cases`] numbers every case (speeds × designs, or the sweep's
+//! baselines then candidates), [`Shard`] says which of them a process owns, [`design_row`]
+//! is the part of a summary row known before running, and [`write_plan`] is `oilfilm plan`.
+
+use crate::design::{resolve, ResolvedDesign};
+use crate::results::{to_frame, write_parquet, ResultsError, Row, Value};
+use crate::study::{Design, Injection, Study, StudyError};
+use std::path::Path;
+use std::sync::Arc;
+use thiserror::Error;
+
+/// A study ready to run: the file's data and its resolved design space.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The study as written (parsed and validated).
+    pub base: Study,
+    /// Its `[sweep]`, resolved into candidate studies (`None` without `[sweep]`).
+    pub design: Option<Arc<ResolvedDesign>>,
+}
+
+impl Plan {
+    /// Resolves a study's `[sweep]` (every candidate is parsed and validated now, so a bad
+    /// swept value fails at `validate`/`plan` time like a bad hand-written one).
+    pub fn new(study: Study) -> Result<Plan, StudyError> {
+        let design = match (&study.sweep, &study.source) {
+            (Some(_), Some((path, text))) => Some(Arc::new(resolve(&study, text, &path.display().to_string())?)),
+            (Some(_), None) => {
+                return Err(StudyError::Parse { file: "study".into(), message: "a [sweep] needs the study's text (Study::from_str_named)".into() });
+            }
+            (None, _) => None,
+        };
+        Ok(Plan { base: study, design })
+    }
+
+    /// Reads, validates and resolves a study file.
+    pub fn from_file(path: &Path) -> Result<Plan, StudyError> {
+        Plan::new(Study::from_file(path)?)
+    }
+
+    /// Parses, validates and resolves study text; `file` names it in messages.
+    pub fn from_str_named(text: &str, file: &str) -> Result<Plan, StudyError> {
+        Plan::new(Study::from_str_named(text, file)?)
+    }
+}
+
+impl std::ops::Deref for Plan {
+    type Target = Study;
+    fn deref(&self) -> &Study {
+        &self.base
+    }
+}
+
+impl std::ops::DerefMut for Plan {
+    /// In-memory overrides (e.g. `--backend`): sections a sweep does not write come from
+    /// here when each candidate runs.
+    fn deref_mut(&mut self) -> &mut Study {
+        &mut self.base
+    }
+}
+
+/// A bad shard specification: the value, where it came from, what is wrong.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("shard '{value}' ({source_name}): {message}")]
+pub struct ShardError {
+    /// The value as given.
+    pub value: String,
+    /// Where it came from (`--shard`, an environment variable).
+    pub source_name: String,
+    /// What is wrong and what is allowed.
+    pub message: String,
+}
+
+/// One case of a study.
+#[derive(Debug, Clone)]
+pub struct Case {
+    /// Position in the study's case list: stable, the key of every result row.
+    pub candidate_id: usize,
+    /// What the tables and progress lines call it.
+    pub label: String,
+    /// Crank speed, rpm.
+    pub speed_rpm: f64,
+    /// The bearing design it runs.
+    pub design: Design,
+    /// The candidate's own study when a `[sweep]` made it (run and tabulated with it);
+    /// `None`: the study the case came from.
+    pub study: Option<Arc<Study>>,
+    /// Swept parameter values, one summary column each (unit in the name).
+    pub params: Vec<(String, Value)>,
+    /// Key of the machine (`Study::machine_key`): the power-saving columns compare each
+    /// case with the conventional baseline of the same key and speed.
+    pub machine_key: String,
+}
+
+/// The label of a design at a speed (as the tables and progress lines show it).
+fn case_label(study: &Study, d: &Design, speed_rpm: f64) -> String {
+    if study.hybrid.is_some() {
+        let p = if d.rows.is_empty() {
+            String::new()
+        } else if d.p_low_mpa > 0.0 && d.p_low_mpa != d.p_high_mpa {
+            format!(" {}/{} MPa", d.p_high_mpa, d.p_low_mpa)
+        } else {
+            format!(" {} MPa", d.p_high_mpa)
+        };
+        let inj = if matches!(d.injection, Injection::Prescribed | Injection::None) { String::new() } else { format!(" {}", d.injection) };
+        format!("{} {}{p}{inj} {} rpm", d.layout, d.rule, speed_rpm)
+    } else if study.rotor.is_some() {
+        format!("{} {} rpm", d.layout, speed_rpm)
+    } else {
+        format!("{} {} rpm", study.study.name, speed_rpm)
+    }
+}
+
+/// Every case of a study. Without `[sweep]`: speeds × designs (conventional first when
+/// included). With `[sweep]`: first one conventional baseline per distinct machine and
+/// speed (when `[hybrid]` includes the conventional bearing), then every candidate's
+/// speeds × hybrid designs; `candidate_id` numbers them in that order.
+pub fn cases(plan: &Plan) -> Vec<Case> {
+    let study = &plan.base;
+    if let Some(d) = &plan.design {
+        return sweep_cases(study, d);
+    }
+    let designs = study.designs();
+    let key = study.machine_key();
+    let mut out = vec![];
+    for speed_rpm in study.machine.speed_rpm.values() {
+        for d in &designs {
+            let label = case_label(study, d, speed_rpm);
+            out.push(Case { candidate_id: out.len(), label, speed_rpm, design: d.clone(), study: None, params: vec![], machine_key: key.clone() });
+        }
+    }
+    out
+}
+
+fn sweep_cases(study: &Study, d: &ResolvedDesign) -> Vec<Case> {
+    let with_baseline = study.hybrid.as_ref().is_some_and(|h| h.include_conventional);
+    let (mut baselines, mut out): (Vec<Case>, Vec<Case>) = (vec![], vec![]);
+    let fmt = |v: &Value| match v {
+        Value::F64(x) => format!("{x}"),
+        Value::I64(x) => format!("{x}"),
+        Value::Str(s) => s.clone(),
+    };
+    for c in &d.candidates {
+        let cs = Arc::new(d.candidate_study(study, c));
+        let params = d.columns(c, false);
+        let machine = d.columns(c, true);
+        // Label suffix: the machine parameters, and the hybrid settings the design label
+        // does not show (land ratio, orifice size…).
+        let suffix: String = d
+            .params
+            .iter()
+            .zip(&params)
+            .filter(|(p, _)| !p.design_level || p.name.contains('.') || matches!(p.name.as_str(), "land_ratio" | "orifice_diameter_m" | "orifice_length_m"))
+            .filter(|(p, _)| p.column != "speed_rpm")
+            .map(|(p, (_, v))| format!(" {}={}", p.column, fmt(v)))
+            .collect();
+        let msuffix: String = d.params.iter().zip(&machine).filter(|(p, _)| !p.design_level && p.column != "speed_rpm").map(|(p, (_, v))| format!(" {}={}", p.column, fmt(v))).collect();
+        let designs: Vec<Design> = cs.designs().into_iter().filter(|x| cs.hybrid.is_none() || !x.rows.is_empty()).collect();
+        for speed_rpm in cs.machine.speed_rpm.values() {
+            if with_baseline && cs.hybrid.is_some() && !baselines.iter().any(|b| b.machine_key == c.machine_key && b.speed_rpm == speed_rpm) {
+                let conv = Design::conventional();
+                let label = format!("{}{msuffix}", case_label(&cs, &conv, speed_rpm));
+                baselines.push(Case { candidate_id: 0, label, speed_rpm, design: conv, study: Some(cs.clone()), params: machine.clone(), machine_key: c.machine_key.clone() });
+            }
+            for des in &designs {
+                let label = format!("{}{suffix}", case_label(&cs, des, speed_rpm));
+                out.push(Case { candidate_id: 0, label, speed_rpm, design: des.clone(), study: Some(cs.clone()), params: params.clone(), machine_key: c.machine_key.clone() });
+            }
+        }
+    }
+    baselines.extend(out);
+    for (i, c) in baselines.iter_mut().enumerate() {
+        c.candidate_id = i;
+    }
+    baselines
+}
+
+/// Design columns of a case: id, label, speed, layout, rule, orifice rows, hybrid
+/// settings, machine key and every swept parameter (the part of the summary row known
+/// before running; `oilfilm plan` writes these).
+pub fn design_row(study: &Study, case: &Case) -> Row {
+    let study = case.study.as_deref().unwrap_or(study);
+    let mut r = Row::new();
+    r.set("candidate_id", case.candidate_id).set("label", case.label.as_str()).set("speed_rpm", case.speed_rpm);
+    let d = &case.design;
+    r.set("layout", d.layout.as_str()).set("rule", d.rule.as_str()).set("injection", d.injection.as_str());
+    r.set("orifice_angles_deg", d.rows.iter().map(|(a, _)| format!("{a}")).collect::<Vec<_>>().join(";"));
+    if let Some(h) = &study.hybrid {
+        r.set("land_ratio", h.land_ratio).set("orifice_diameter_mm", h.orifice_diameter_m * 1e3);
+    }
+    r.set("p_inj_high_mpa", d.p_high_mpa).set("p_inj_low_mpa", d.p_low_mpa);
+    r.set("machine_key", case.machine_key.as_str());
+    for (k, v) in &case.params {
+        r.set(k, v.clone());
+    }
+    r
+}
+
+/// Which slice of the candidates a process runs: candidate k belongs to shard k mod `count`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// This process's shard, 0 ≤ index < count.
+    pub index: usize,
+    /// Shards in all.
+    pub count: usize,
+}
+
+impl Default for Shard {
+    fn default() -> Self {
+        Shard { index: 0, count: 1 }
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+impl Shard {
+    /// `i/n` with 0 ≤ i < n.
+    pub fn parse(s: &str) -> Result<Shard, ShardError> {
+        let bad = |m: &str| ShardError { value: s.to_string(), source_name: "--shard".into(), message: m.to_string() };
+        let (i, n) = s.split_once('/').ok_or_else(|| bad("expected i/n, e.g. 0/4"))?;
+        let i: usize = i.trim().parse().map_err(|_| bad("expected i/n with whole numbers, e.g. 0/4"))?;
+        let n: usize = n.trim().parse().map_err(|_| bad("expected i/n with whole numbers, e.g. 0/4"))?;
+        Shard::new(i, n).map_err(|m| bad(&m))
+    }
+
+    fn new(index: usize, count: usize) -> Result<Shard, String> {
+        if count == 0 {
+            return Err("the shard count n must be ≥ 1".into());
+        }
+        if index >= count {
+            return Err(format!("the shard index must satisfy 0 ≤ i < n = {count}"));
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// The shard from the environment, `None` when no variable names one:
+    ///
+    /// * Slurm job arrays: `SLURM_ARRAY_TASK_ID` − `SLURM_ARRAY_TASK_MIN` (0 when unset) of
+    ///   `SLURM_ARRAY_TASK_COUNT` (the array must be contiguous, e.g. `--array=0-7`);
+    /// * Kubernetes Indexed Jobs: `JOB_COMPLETION_INDEX` of `OILFILM_SHARD_COUNT` — Kubernetes
+    ///   does not export the completion count, so the manifest sets `OILFILM_SHARD_COUNT` to
+    ///   its `completions` (a missing count is an error, not a silent 1).
+    pub fn from_env(get: impl Fn(&str) -> Option<String>) -> Result<Option<Shard>, ShardError> {
+        let num = |name: &str| -> Result<Option<usize>, ShardError> {
+            match get(name) {
+                None => Ok(None),
+                Some(v) if v.trim().is_empty() => Ok(None),
+                Some(v) => v.trim().parse().map(Some).map_err(|_| ShardError { value: v.clone(), source_name: name.into(), message: "not a whole number".into() }),
+            }
+        };
+        if let Some(id) = num("SLURM_ARRAY_TASK_ID")? {
+            let src = "SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT";
+            let err = |m: String| ShardError { value: format!("{id}"), source_name: src.into(), message: m };
+            let count = num("SLURM_ARRAY_TASK_COUNT")?.ok_or_else(|| err("SLURM_ARRAY_TASK_COUNT is not set".into()))?;
+            let min = num("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
+            let index = id.checked_sub(min).ok_or_else(|| err(format!("task id below SLURM_ARRAY_TASK_MIN = {min}")))?;
+            return Shard::new(index, count).map(Some).map_err(|m| err(format!("{m} (use a contiguous array such as --array=0-{})", count.saturating_sub(1))));
+        }
+        if let Some(index) = num("JOB_COMPLETION_INDEX")? {
+            let src = "JOB_COMPLETION_INDEX/OILFILM_SHARD_COUNT";
+            let err = |m: String| ShardError { value: format!("{index}"), source_name: src.into(), message: m };
+            let count = num("OILFILM_SHARD_COUNT")?.ok_or_else(|| err("OILFILM_SHARD_COUNT is not set (set it to the Job's completions)".into()))?;
+            return Shard::new(index, count).map(Some).map_err(err);
+        }
+        Ok(None)
+    }
+
+    /// Whether candidate `candidate_id` is this shard's.
+    pub fn owns(&self, candidate_id: usize) -> bool {
+        candidate_id % self.count == self.index
+    }
+}
+
+/// What `plan` found and wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanReport {
+    /// Cases with a hybrid design (or every case of a study without `[hybrid]`).
+    pub candidates: usize,
+    /// Conventional baselines (one per machine and speed).
+    pub baselines: usize,
+    /// Points the constraints dropped.
+    pub dropped: usize,
+    /// Cases in all (candidates + baselines).
+    pub cases: usize,
+    /// The `design.parquet` written.
+    pub path: std::path::PathBuf,
+    /// The study's hash (as the result files carry it).
+    pub study_hash: String,
+    /// The sampler's seed, for a `[sweep]`.
+    pub seed: Option<u64>,
+}
+
+impl std::fmt::Display for PlanReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} candidates ({} dropped by constraints), {} conventional baseline{}: {} cases", self.candidates, self.dropped, self.baselines, if self.baselines == 1 { "" } else { "s" }, self.cases)
+    }
+}
+
+/// Counts of a study's cases: (candidates, baselines, dropped).
+pub fn counts(plan: &Plan) -> (usize, usize, usize) {
+    let study = &plan.base;
+    let cases = cases(plan);
+    let baselines = if study.hybrid.is_some() { cases.iter().filter(|c| c.design.rows.is_empty()).count() } else { 0 };
+    (cases.len() - baselines, baselines, plan.design.as_ref().map_or(0, |d| d.dropped))
+}
+
+/// Writes the resolved design — one row per case as `run` would number them, with every
+/// parameter — to `<out>/design.parquet` (metadata: study name, hash, sampler, seed,
+/// counts), without running anything.
+pub fn write_plan(plan: &Plan, out: &std::path::Path) -> Result<PlanReport, ResultsError> {
+    let study = &plan.base;
+    let cases = cases(plan);
+    let rows: Vec<Row> = cases
+        .iter()
+        .map(|c| {
+            let mut r = design_row(study, c);
+            r.set("kind", if study.hybrid.is_some() && c.design.rows.is_empty() { "baseline" } else { "candidate" });
+            r
+        })
+        .collect();
+    let (candidates, baselines, dropped) = counts(plan);
+    let d = plan.design.as_deref();
+    let meta = vec![
+        ("oilfilm_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        ("study_name".to_string(), study.study.name.clone()),
+        ("study_hash".to_string(), study.hash()),
+        ("sampler".to_string(), d.map_or("none", |d| d.sampler.as_str()).to_string()),
+        ("seed".to_string(), d.map(|d| d.seed.to_string()).unwrap_or_default()),
+        ("points".to_string(), d.map_or(cases.len(), |d| d.points).to_string()),
+        ("candidates".to_string(), candidates.to_string()),
+        ("dropped".to_string(), dropped.to_string()),
+        ("baselines".to_string(), baselines.to_string()),
+        ("study_toml".to_string(), study.source.as_ref().map(|s| s.1.clone()).unwrap_or_default()),
+    ];
+    std::fs::create_dir_all(out).map_err(|source| ResultsError::Io { path: out.to_path_buf(), source })?;
+    let path = out.join("design.parquet");
+    write_parquet(&path, &mut to_frame(&rows)?, &meta)?;
+    Ok(PlanReport { candidates, baselines, dropped, cases: cases.len(), path, study_hash: study.hash(), seed: d.map(|d| d.seed) })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn env<'a>(vars: &'a [(&'a str, &'a str)]) -> impl Fn(&str) -> Option<String> + 'a {
+        move |k| vars.iter().find(|(n, _)| *n == k).map(|(_, v)| v.to_string())
+    }
+
+    #[test]
+    fn shard_parse_accepts_i_of_n_and_names_bad_values() {
+        assert_eq!(Shard::parse("2/3").unwrap(), Shard { index: 2, count: 3 });
+        for (s, needle) in [("3/3", "0 ≤ i < n = 3"), ("1/0", "n must be ≥ 1"), ("a/2", "whole numbers"), ("2", "expected i/n")] {
+            let e = Shard::parse(s).unwrap_err().to_string();
+            assert!(e.contains(needle) && e.contains(s), "{s}: {e}");
+        }
+    }
+
+    #[test]
+    fn shard_from_slurm_and_kubernetes_environment() {
+        assert_eq!(Shard::from_env(env(&[])).unwrap(), None);
+        let s = Shard::from_env(env(&[("SLURM_ARRAY_TASK_ID", "5"), ("SLURM_ARRAY_TASK_COUNT", "4"), ("SLURM_ARRAY_TASK_MIN", "3")])).unwrap();
+        assert_eq!(s, Some(Shard { index: 2, count: 4 }));
+        let s = Shard::from_env(env(&[("JOB_COMPLETION_INDEX", "1"), ("OILFILM_SHARD_COUNT", "3")])).unwrap();
+        assert_eq!(s, Some(Shard { index: 1, count: 3 }));
+        let e = Shard::from_env(env(&[("JOB_COMPLETION_INDEX", "1")])).unwrap_err().to_string();
+        assert!(e.contains("OILFILM_SHARD_COUNT is not set"), "{e}");
+        let e = Shard::from_env(env(&[("SLURM_ARRAY_TASK_ID", "4"), ("SLURM_ARRAY_TASK_COUNT", "4")])).unwrap_err().to_string();
+        assert!(e.contains("contiguous array"), "{e}");
+    }
+
+    #[test]
+    fn shards_partition_the_candidates() {
+        for n in 1..6 {
+            for k in 0..50 {
+                assert_eq!((0..n).filter(|&i| Shard { index: i, count: n }.owns(k)).count(), 1);
+            }
+        }
+    }
+}

@@ -1,0 +1,120 @@
+//! Regression: every bundled study, reduced to a coarse grid and few steps so CI can afford
+//! it, gives summaries bit-identical to the stored hashes (`tests/data/bundled_summary_hashes.txt`,
+//! written by the commit before the run-layer refactor of issue #12 with
+//! `OILFILM_WRITE_HASHES=1`). A refactor that changes any number, label, status or error
+//! text of any candidate changes a hash.
+//!
+//! The hash covers every summary column but `wall_s`, rows by `candidate_id`, columns by
+//! name, floats by their bits (NaN as `nan`). It is exact on one machine class: the solvers
+//! are deterministic, but a CPU with other SIMD paths in a dependency could move the last
+//! bit, in which case rerun the writer on the previous commit and compare again.
+
+use polars::prelude::*;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The bundled studies, reduced: `(name, how to run it)`. The design space runs one shard of
+/// 150 (≈ 15 candidates) and is merged with `--partial`.
+const STUDIES: [(&str, Option<&str>); 7] = [
+    ("ice_chl", None),
+    ("hrc_chl", None),
+    ("hrc_hybrid", None),
+    ("hrc_flexible", None),
+    ("ice_hybrid_rules", None),
+    ("ice_injector", None),
+    ("ice_design_space", Some("0/150")),
+];
+
+/// The study's text on a 36×9 grid with a fifth of the steps.
+fn reduced(name: &str) -> String {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join(format!("studies/{name}.toml"))).unwrap();
+    let mut out = String::new();
+    for l in text.lines() {
+        let t = l.trim_start();
+        let line = if t.starts_with("grid =") {
+            "grid = \"36x9\"".to_string()
+        } else if let Some(v) = t.strip_prefix("steps_per_cycle =") {
+            let n: usize = v.split('#').next().unwrap().trim().parse().unwrap();
+            format!("steps_per_cycle = {}", (n / 5).max(72))
+        } else {
+            l.to_string()
+        };
+        out.push_str(&line);
+        out.push('\n');
+    }
+    out
+}
+
+/// The binary under test: this build's, or `OILFILM_BIN` (another commit's, to write or
+/// compare hashes against).
+fn oilfilm(args: &[&str]) {
+    let bin = std::env::var("OILFILM_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_oilfilm").to_string());
+    let o = Command::new(bin).args(args).output().unwrap();
+    assert!(o.status.success(), "oilfilm {}: {}", args.join(" "), String::from_utf8_lossy(&o.stderr));
+}
+
+/// FNV-1a of the summary's canonical text.
+fn summary_hash(path: &Path) -> String {
+    let df = ParquetReader::new(std::fs::File::open(path).unwrap()).finish().unwrap();
+    let df = df.sort(["candidate_id"], SortMultipleOptions::default()).unwrap();
+    let mut names: Vec<String> = df.get_column_names().iter().map(|s| s.to_string()).filter(|n| n != "wall_s").collect();
+    names.sort();
+    let mut text = String::new();
+    for i in 0..df.height() {
+        for n in &names {
+            let v = df.column(n).unwrap().get(i).unwrap();
+            let cell = match v {
+                AnyValue::Null => "null".to_string(),
+                AnyValue::Float64(x) if x.is_nan() => "nan".to_string(),
+                AnyValue::Float64(x) => format!("{:016x}", x.to_bits()),
+                AnyValue::Float32(x) => format!("{:08x}", x.to_bits()),
+                AnyValue::String(s) => s.to_string(),
+                other => other.to_string(),
+            };
+            text.push_str(n);
+            text.push('=');
+            text.push_str(&cell);
+            text.push('\n');
+        }
+    }
+    let mut h: u64 = 0xcbf29ce484222325;
+    for b in text.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    format!("{h:016x} {} rows", df.height())
+}
+
+fn run_reduced(name: &str, shard: Option<&str>, dir: &Path) -> PathBuf {
+    let study = dir.join(format!("{name}.toml"));
+    std::fs::write(&study, reduced(name)).unwrap();
+    let out = dir.join(name);
+    let (s, o) = (study.to_str().unwrap(), out.to_str().unwrap());
+    match shard {
+        None => oilfilm(&["run", s, "--out", o]),
+        Some(sh) => {
+            oilfilm(&["run", s, "--out", o, "--shard", sh]);
+            oilfilm(&["merge", o, "--partial"]);
+        }
+    }
+    out.join("summary.parquet")
+}
+
+#[test]
+fn bundled_study_summaries_are_bit_identical_to_the_stored_hashes() {
+    let dir = std::env::temp_dir().join(format!("oilfilm-bundled-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let got: Vec<String> = STUDIES.iter().map(|(n, sh)| format!("{n} {}", summary_hash(&run_reduced(n, *sh, &dir)))).collect();
+    let stored = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/bundled_summary_hashes.txt");
+    if std::env::var_os("OILFILM_WRITE_HASHES").is_some() {
+        std::fs::write(&stored, got.join("\n") + "\n").unwrap();
+        return;
+    }
+    let want = std::fs::read_to_string(&stored).expect("tests/data/bundled_summary_hashes.txt");
+    let want: Vec<&str> = want.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(got.len(), want.len());
+    let diff: Vec<String> = got.iter().zip(&want).filter(|(g, w)| g != w).map(|(g, w)| format!("got  {g}\nwant {w}")).collect();
+    assert!(diff.is_empty(), "bundled summaries changed:\n{}", diff.join("\n"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
