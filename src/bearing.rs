@@ -16,17 +16,26 @@ use thiserror::Error;
 /// allowed range.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum GeometryError {
+    /// A bearing or orifice dimension outside its allowed range.
     #[error("{field} = {value} is out of range: {allowed}")]
     OutOfRange {
+        /// Field name (`orifices[i].…` for an orifice).
         field: String,
+        /// Offending value, in the field's own units.
         value: f64,
+        /// The allowed range, in words.
         allowed: String,
     },
+    /// Two orifices overlap on the bearing surface.
     #[error("orifices {a} and {b} overlap (centre distance {distance_mm:.3} mm < {min_mm:.3} mm)")]
     Overlap {
+        /// Index of the first orifice.
         a: usize,
+        /// Index of the second orifice.
         b: usize,
+        /// Centre distance along the unrolled surface [mm].
         distance_mm: f64,
+        /// Smallest allowed centre distance, the mean of the two diameters [mm].
         min_mm: f64,
     },
 }
@@ -160,11 +169,13 @@ pub fn wrap_pi(a: f64) -> f64 {
 /// Kinematic state of the journal relative to the (fixed) bearing.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct JournalState {
-    /// Journal-centre position relative to the bearing centre, m.
+    /// Journal-centre position relative to the bearing centre, X component, m.
     pub x_m: f64,
+    /// Journal-centre position relative to the bearing centre, Y component, m.
     pub y_m: f64,
-    /// Journal-centre velocity, m/s.
+    /// Journal-centre velocity, X component, m/s.
     pub vx_m_s: f64,
+    /// Journal-centre velocity, Y component, m/s.
     pub vy_m_s: f64,
     /// Journal spin Ω relative to the bearing, rad/s (positive: +Θ direction).
     pub omega_rad_s: f64,
@@ -181,6 +192,7 @@ impl JournalState {
             omega_rad_s,
         }
     }
+    /// Eccentricity `e = √(x² + y²)`, m.
     pub fn eccentricity_m(&self) -> f64 {
         self.x_m.hypot(self.y_m)
     }

@@ -10,6 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
+/// Cavitation treatment of the film solve (study-file names `gumbel`, `reynolds`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Cavitation {

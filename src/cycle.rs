@@ -111,14 +111,42 @@ pub enum Scheme {
 /// Why a cycle failed (recorded as the candidate's reason).
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum CycleError {
+    /// The film solve failed.
     #[error("film at crank angle {crank_deg:.2}°: {source}")]
-    Film { crank_deg: f64, source: FilmError },
+    Film {
+        /// Crank angle of the failing step [deg].
+        crank_deg: f64,
+        /// The film solver's error.
+        source: FilmError,
+    },
+    /// The mechanism solve failed.
     #[error("mechanism at crank angle {crank_deg:.2}°: {source}")]
-    Mechanism { crank_deg: f64, source: MechError },
+    Mechanism {
+        /// Crank angle of the failing step [deg].
+        crank_deg: f64,
+        /// The mechanism's error.
+        source: MechError,
+    },
+    /// The per-step corrector (Heun fixed point or Newton) did not converge.
     #[error("corrector did not converge at crank angle {crank_deg:.2}° after {iterations} iterations (change {change_m:.3e} m); use more steps per cycle")]
-    Corrector { crank_deg: f64, iterations: usize, change_m: f64 },
+    Corrector {
+        /// Crank angle of the failing step [deg].
+        crank_deg: f64,
+        /// Iterations spent.
+        iterations: usize,
+        /// Last change of the journal position [m].
+        change_m: f64,
+    },
+    /// The orbit did not repeat within `max_cycles`.
     #[error("orbit not periodic after {cycles} cycles (last change {change:.3e} of the clearance, or relative for speed and injection pressure)")]
-    NotPeriodic { cycles: usize, change: f64 },
+    NotPeriodic {
+        /// Cycles run.
+        cycles: usize,
+        /// Last cycle-to-cycle change (fraction of the clearance, or relative for speed
+        /// and injection pressure; dimensionless).
+        change: f64,
+    },
+    /// Invalid settings, or the drive stalled (the message says which).
     #[error("settings: {0}")]
     Settings(String),
 }
@@ -126,23 +154,34 @@ pub enum CycleError {
 /// One output step of the final cycle.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CycleSample {
+    /// Crank angle θc at the end of the step, within the cycle (0, cycle], deg.
     pub crank_deg: f64,
+    /// Journal-centre position relative to the bearing centre, X component, m.
     pub x_m: f64,
+    /// Journal-centre position relative to the bearing centre, Y component, m.
     pub y_m: f64,
+    /// Journal-centre velocity, X component, m/s.
     pub vx_m_s: f64,
+    /// Journal-centre velocity, Y component, m/s.
     pub vy_m_s: f64,
     /// Crank speed at this step, rad/s (constant under a prescribed speed).
     pub speed_rad_s: f64,
+    /// Film solution at this step (forces, h_min, p_max, friction, injection).
     pub film: FilmResult,
+    /// Cylinder gas pressure at this step, Pa.
     pub cylinder_pressure_pa: f64,
 }
 
 /// Result of a periodic cycle.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CycleResult {
+    /// One sample per step of the final, periodic cycle.
     pub samples: Vec<CycleSample>,
+    /// Cycles run until the orbit repeated.
     pub cycles: usize,
+    /// Film solves over all cycles.
     pub film_solves: usize,
+    /// Radial clearance the orbit is measured against, m.
     pub clearance_m: f64,
 }
 
@@ -155,6 +194,7 @@ impl CycleResult {
     pub fn p_max(&self) -> (f64, f64) {
         self.samples.iter().map(|s| (s.film.p_max_pa, s.crank_deg)).fold((f64::NEG_INFINITY, 0.0), |a, b| if b.0 > a.0 { b } else { a })
     }
+    /// Largest film force magnitude over the cycle, N.
     pub fn film_force_max_n(&self) -> f64 {
         self.samples.iter().map(|s| s.film.force_n()).fold(0.0, f64::max)
     }
@@ -171,6 +211,7 @@ impl CycleResult {
 /// The film as the integrator sees it: a force for a journal state at a mechanism crank
 /// angle θ (deg, TDC at 0, unwrapped) — the angle lets injection rules set the pressures.
 pub trait FilmForce {
+    /// Film solution for journal `state` at crank angle `crank_deg` [deg].
     fn solve(&mut self, crank_deg: f64, state: &JournalState) -> Result<FilmResult, FilmError>;
 }
 

@@ -60,30 +60,45 @@ impl RuleInput {
 /// Named thesis presets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum PresetName {
+    /// Fig. 6.20a: `P_high` for 320° ≤ θc ≤ 420°, `P_low` elsewhere (720° cycle).
     R1,
+    /// Fig. 6.20b: `P_high` for 270° ≤ θc ≤ 540°, zero elsewhere.
     R2,
+    /// Fig. 6.20c: `P_high` for 540° ≤ θc ≤ 720°, zero elsewhere.
     R3,
+    /// Fig. 6.20d: `P_high` while the attitude angle 180° ≤ φ ≤ 270°, zero elsewhere.
     R4,
     /// Table 6.2 generic two-level rule, 140°–190°, user pressures.
     #[serde(rename = "HRC")]
     Hrc,
+    /// Table 6.2 case (a): constant 2.0 MPa (orifice at 180°).
     #[serde(rename = "HRC-a")]
     HrcA,
+    /// Table 6.2 case (b): 3.0 MPa for 140°–190°, 1.8 MPa elsewhere (orifice at 180°).
     #[serde(rename = "HRC-b")]
     HrcB,
+    /// Table 6.2 case (c): 3.0 MPa for 140°–190°, 1.8 MPa elsewhere (orifice at 165°).
     #[serde(rename = "HRC-c")]
     HrcC,
+    /// Table 6.2 case (d), first row: 2.8 MPa for 140°–190°, 1.0 MPa elsewhere (orifice
+    /// at 150°).
     #[serde(rename = "HRC-d1")]
     HrcD1,
+    /// Table 6.2 case (d), second row: 2.8 MPa for 140°–190°, 1.0 MPa elsewhere (orifice
+    /// at 180°).
     #[serde(rename = "HRC-d2")]
     HrcD2,
+    /// Table 6.2 case (e), first row: constant 1.2 MPa (orifice at 180°).
     #[serde(rename = "HRC-e1")]
     HrcE1,
+    /// Table 6.2 case (e), second row: 2.8 MPa for 140°–190°, 1.2 MPa elsewhere (orifice
+    /// at 225°).
     #[serde(rename = "HRC-e2")]
     HrcE2,
 }
 
 impl PresetName {
+    /// Name as written in study files (`R1`, `HRC-b`, …).
     pub fn as_str(self) -> &'static str {
         match self {
             PresetName::R1 => "R1",
@@ -122,33 +137,51 @@ pub enum InjectionRule {
     /// No injection (conventional bearing).
     None,
     /// Constant injection pressure.
-    Constant { p_mpa: f64 },
+    Constant {
+        /// Injection pressure [MPa].
+        p_mpa: f64,
+    },
     /// `p_high_mpa` while θc is inside any window `[start, end]` (inclusive; `start > end`
     /// wraps through the cycle end), `p_low_mpa` outside.
     CrankWindow {
+        /// Pressure inside the windows [MPa].
         p_high_mpa: f64,
+        /// Pressure outside the windows [MPa] (default 0).
         #[serde(default)]
         p_low_mpa: f64,
+        /// Crank-angle windows `[start, end]` [deg], within `[0, cycle]`.
         windows_deg: Vec<[f64; 2]>,
     },
     /// `p_high_mpa` while the attitude angle φ is inside `window_deg` (inclusive, may wrap
     /// through 360°), `p_low_mpa` outside.
     AttitudeWindow {
+        /// Pressure inside the window [MPa].
         p_high_mpa: f64,
+        /// Pressure outside the window [MPa] (default 0).
         #[serde(default)]
         p_low_mpa: f64,
+        /// Attitude-angle window `[start, end]` [deg], within `[0, 360]`.
         window_deg: [f64; 2],
     },
     /// Periodic piecewise-linear table over crank angle: points `(crank_deg[i], p_mpa[i])`,
     /// strictly increasing angles within `[0, cycle]`; between the last and the first
     /// point the table wraps through the cycle end.
-    Table { crank_deg: Vec<f64>, p_mpa: Vec<f64> },
+    Table {
+        /// Crank angles of the points [deg], strictly increasing.
+        crank_deg: Vec<f64>,
+        /// Pressures at the points [MPa], ≥ 0.
+        p_mpa: Vec<f64>,
+    },
     /// Named thesis rule. `R1` and `HRC` need both pressures; `R2`–`R4` need `p_high_mpa`
     /// (`p_low_mpa` defaults to 0); `HRC-a`… take Table 6.2 values unless overridden.
     Preset {
+        /// Which thesis rule.
         name: PresetName,
+        /// High (in-window) pressure [MPa]; `None` takes the preset's own value.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         p_high_mpa: Option<f64>,
+        /// Low (out-of-window) pressure [MPa]; `None` takes the preset's own value (0 for
+        /// `R2`–`R4`).
         #[serde(default, skip_serializing_if = "Option::is_none")]
         p_low_mpa: Option<f64>,
     },
@@ -166,24 +199,80 @@ pub struct InjectorDrive {
 /// Validation errors; each names the field, the offending value and the allowed range.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum RuleError {
+    /// A pressure is negative or not finite.
     #[error("{field} = {value} MPa: must be finite and >= 0")]
-    BadPressure { field: &'static str, value: f64 },
+    BadPressure {
+        /// Field name.
+        field: &'static str,
+        /// Offending pressure [MPa].
+        value: f64,
+    },
+    /// A two-level rule whose high pressure does not exceed its low one.
     #[error("p_high_mpa = {high} must exceed p_low_mpa = {low}")]
-    HighNotAboveLow { high: f64, low: f64 },
+    HighNotAboveLow {
+        /// High pressure [MPa].
+        high: f64,
+        /// Low pressure [MPa].
+        low: f64,
+    },
+    /// An angle outside `[0, max]`.
     #[error("{field} = {value} deg: must lie in [0, {max}]")]
-    AngleOutOfRange { field: &'static str, value: f64, max: f64 },
+    AngleOutOfRange {
+        /// Field name.
+        field: &'static str,
+        /// Offending angle [deg].
+        value: f64,
+        /// Largest allowed angle [deg] (the cycle, or 360 for attitude).
+        max: f64,
+    },
+    /// A list that must not be empty is.
     #[error("{field}: at least one entry required")]
-    Empty { field: &'static str },
+    Empty {
+        /// Field name.
+        field: &'static str,
+    },
+    /// A table's angle and pressure lists differ in length.
     #[error("table: crank_deg has {angles} points but p_mpa has {pressures}")]
-    TableLength { angles: usize, pressures: usize },
+    TableLength {
+        /// Number of angles.
+        angles: usize,
+        /// Number of pressures.
+        pressures: usize,
+    },
+    /// A table's angles are not strictly increasing.
     #[error("table: crank_deg[{index}] = {value} must be > crank_deg[{prev_index}] = {prev} (strictly increasing)")]
-    TableNotSorted { index: usize, value: f64, prev_index: usize, prev: f64 },
+    TableNotSorted {
+        /// Index of the offending angle.
+        index: usize,
+        /// Offending angle [deg].
+        value: f64,
+        /// Index of the preceding angle.
+        prev_index: usize,
+        /// Preceding angle [deg].
+        prev: f64,
+    },
+    /// A table spans a whole cycle or more.
     #[error("table: crank_deg spans {span} deg, must be < cycle_deg = {cycle} (last point wraps to the first)")]
-    TableSpan { span: f64, cycle: f64 },
+    TableSpan {
+        /// Last minus first angle [deg].
+        span: f64,
+        /// Machine cycle [deg].
+        cycle: f64,
+    },
+    /// A machine cycle other than 360° or 720°.
     #[error("cycle_deg = {value}: must be 360 or 720")]
-    BadCycle { value: f64 },
+    BadCycle {
+        /// Offending cycle length [deg].
+        value: f64,
+    },
+    /// A preset lacks a pressure it needs.
     #[error("preset {name}: {field} is required")]
-    MissingPressure { name: &'static str, field: &'static str },
+    MissingPressure {
+        /// Preset name (`R1`, `HRC`, …).
+        name: &'static str,
+        /// The missing field (`p_high_mpa` or `p_low_mpa`).
+        field: &'static str,
+    },
 }
 
 /// Largest cycle any rule may refer to (4-stroke ICE).
@@ -455,7 +544,9 @@ fn table_periodic(xs: &[f64], ys: &[f64], x: f64, period: f64) -> f64 {
 /// One orifice row of a Table 6.2 case: angular position Θo [deg] and its rule.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OrificeRowRule {
+    /// Angular position of the orifice row Θo [deg].
     pub theta_o_deg: f64,
+    /// Injection rule of that row.
     pub rule: InjectionRule,
 }
 

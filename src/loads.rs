@@ -23,16 +23,38 @@ pub const THESIS_COMPRESSOR_THETA_C_AT_TDC_DEG: f64 = 180.0;
 pub enum LoadsError {
     /// A parameter outside its physical range.
     #[error("invalid parameter `{field}` = {value}: allowed {allowed}")]
-    InvalidParameter { field: &'static str, value: f64, allowed: &'static str },
+    InvalidParameter {
+        /// Parameter name.
+        field: &'static str,
+        /// Offending value, in the parameter's own units.
+        value: f64,
+        /// The allowed range, in words.
+        allowed: &'static str,
+    },
     /// The pressure table cannot be used.
     #[error("invalid pressure table: {reason}")]
-    InvalidTable { reason: String },
+    InvalidTable {
+        /// What is wrong with it.
+        reason: String,
+    },
     /// A CSV file could not be read.
     #[error("cannot read pressure table {path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        /// The file, as given.
+        path: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
     /// A CSV line could not be parsed.
     #[error("{path}:{line}: {reason}")]
-    Parse { path: String, line: usize, reason: String },
+    Parse {
+        /// The file (or the name given to `parse_csv`).
+        path: String,
+        /// Line number (1-based; 0 when the table as a whole is invalid).
+        line: usize,
+        /// What could not be parsed.
+        reason: String,
+    },
 }
 
 fn check(field: &'static str, value: f64, ok: bool, allowed: &'static str) -> Result<(), LoadsError> {

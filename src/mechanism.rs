@@ -76,19 +76,40 @@ pub const G0_M_S2: f64 = 9.80665;
 pub enum MechError {
     /// A parameter outside its physical range.
     #[error("invalid parameter `{field}` = {value}: allowed {allowed}")]
-    InvalidParameter { field: &'static str, value: f64, allowed: &'static str },
+    InvalidParameter {
+        /// Parameter name.
+        field: &'static str,
+        /// Offending value, in the parameter's own units.
+        value: f64,
+        /// The allowed range, in words.
+        allowed: &'static str,
+    },
     /// A torque–speed table that cannot be interpolated.
     #[error("invalid torque-speed curve: {reason}")]
-    InvalidCurve { reason: String },
+    InvalidCurve {
+        /// What is wrong with it.
+        reason: String,
+    },
     /// A state or load component that is NaN or infinite.
     #[error("non-finite input `{field}` = {value}")]
-    NonFinite { field: &'static str, value: f64 },
+    NonFinite {
+        /// Input name.
+        field: &'static str,
+        /// Offending value.
+        value: f64,
+    },
     /// The rod cannot reach the crank pin (|sin α| ≥ 1), e.g. y_C too large.
     #[error("geometry locks up: sin(alpha) = {sin_alpha} (|sin alpha| must be < 1)")]
-    Lockup { sin_alpha: f64 },
+    Lockup {
+        /// sin α of the connecting-rod angle that was computed (dimensionless).
+        sin_alpha: f64,
+    },
     /// The 16×16 system could not be solved.
     #[error("singular multibody system at theta = {theta_rad} rad")]
-    Singular { theta_rad: f64 },
+    Singular {
+        /// Crank angle θ where it happened (rad).
+        theta_rad: f64,
+    },
 }
 
 /// Which restriction applies to the crank centre C (thesis §2.3).
@@ -189,9 +210,15 @@ pub enum Drive {
     #[default]
     ConstantSpeed,
     /// τ_z from a motor torque–speed curve (thesis Fig. 6.3); θ̈ is an unknown.
-    MotorCurve { curve: TorqueSpeedCurve },
+    MotorCurve {
+        /// Motor torque τ_z (N·m) against crank speed (rpm).
+        curve: TorqueSpeedCurve,
+    },
     /// Constant applied torque (N·m); θ̈ is an unknown. Mainly for tests.
-    ConstantTorque { torque_n_m: f64 },
+    ConstantTorque {
+        /// Applied torque τ_z (N·m).
+        torque_n_m: f64,
+    },
 }
 
 fn default_gravity() -> [f64; 3] {

@@ -106,22 +106,69 @@ pub const fn dof_index(node: usize, dof: Dof) -> usize {
 /// Errors of rotor description, assembly and analysis.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum RotorError {
+    /// A dimension or material value outside its allowed range.
     #[error("{field} = {value} is out of range: must be {range}")]
-    OutOfRange { field: String, value: f64, range: &'static str },
+    OutOfRange {
+        /// Field name (with its section/disk index).
+        field: String,
+        /// Offending value, in the field's own units.
+        value: f64,
+        /// The allowed range, in words.
+        range: &'static str,
+    },
+    /// A count (elements, sections, …) outside its allowed range.
     #[error("{field}: {count} is out of range: must be {range}")]
-    CountOutOfRange { field: String, count: usize, range: &'static str },
+    CountOutOfRange {
+        /// Field name.
+        field: String,
+        /// Offending count.
+        count: usize,
+        /// The allowed range, in words.
+        range: &'static str,
+    },
+    /// A disk or bearing position that does not coincide with a node.
     #[error("{field} = {position_m} m is not at a node (nearest node at {nearest_m} m)")]
-    NotOnNode { field: String, position_m: f64, nearest_m: f64 },
+    NotOnNode {
+        /// Field name.
+        field: String,
+        /// Requested axial position [m].
+        position_m: f64,
+        /// Axial position of the nearest node [m].
+        nearest_m: f64,
+    },
+    /// A vector or matrix of the wrong size.
     #[error("{what}: length {got}, expected {expected}")]
-    DimensionMismatch { what: &'static str, expected: usize, got: usize },
+    DimensionMismatch {
+        /// Which argument.
+        what: &'static str,
+        /// Expected length (usually the DOF count).
+        expected: usize,
+        /// Length given.
+        got: usize,
+    },
+    /// A node index past the last node.
     #[error("node {node} out of range (rotor has {n_nodes} nodes)")]
-    NodeOutOfRange { node: usize, n_nodes: usize },
+    NodeOutOfRange {
+        /// Offending node index.
+        node: usize,
+        /// Number of nodes.
+        n_nodes: usize,
+    },
+    /// A global DOF index past the last DOF.
     #[error("DOF {dof} out of range (rotor has {ndof} DOFs)")]
-    DofOutOfRange { dof: usize, ndof: usize },
+    DofOutOfRange {
+        /// Offending DOF index.
+        dof: usize,
+        /// Number of DOFs.
+        ndof: usize,
+    },
+    /// A mass matrix (named) that is not positive definite.
     #[error("{0} is not positive definite")]
     NotPositiveDefinite(&'static str),
+    /// The eigenvalue solver (named) did not converge.
     #[error("eigen solver did not converge ({0})")]
     EigenFailure(&'static str),
+    /// An input (named) that is NaN or infinite.
     #[error("non-finite input: {0}")]
     NonFinite(&'static str),
 }
@@ -130,12 +177,16 @@ pub enum RotorError {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ShaftSection {
+    /// Axial length of the section [m].
     pub length_m: f64,
+    /// Outer diameter [m].
     pub outer_diameter_m: f64,
     /// Bore diameter (0 for a solid shaft).
     #[serde(default)]
     pub inner_diameter_m: f64,
+    /// Young's modulus E [Pa].
     pub youngs_modulus_pa: f64,
+    /// Material density [kg/m³].
     pub density_kg_m3: f64,
     /// Shear modulus: `Some` → Timoshenko element (Nelson 1980) with Cowper's shear
     /// coefficient; `None` → Euler–Bernoulli (Nelson & McVaugh 1976).
@@ -151,6 +202,7 @@ pub struct ShaftSection {
 pub struct DiskSpec {
     /// Axial position (must coincide with a node).
     pub position_m: f64,
+    /// Disk mass [kg].
     pub mass_kg: f64,
     /// Polar moment of inertia about the spin axis Z.
     pub polar_inertia_kg_m2: f64,
@@ -162,7 +214,9 @@ pub struct DiskSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RotorSpec {
+    /// Shaft sections from z = 0 along +Z, end to end.
     pub sections: Vec<ShaftSection>,
+    /// Rigid disks, each at a node.
     #[serde(default)]
     pub disks: Vec<DiskSpec>,
     /// Axial positions of the film-bearing centres (each at a node).
@@ -413,6 +467,7 @@ fn plane_matrices(s: &ShaftSection, l: f64) -> ([[f64; 4]; 4], [[f64; 4]; 4], [[
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LinearBearing {
+    /// Node the bearing acts on.
     pub node: usize,
     /// [[k_xx, k_xy], [k_yx, k_yy]]: force on the rotor is −K·(x, y).
     pub stiffness_n_per_m: [[f64; 2]; 2],
@@ -435,6 +490,7 @@ impl LinearBearing {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Supports {
+    /// Linear spring–damper supports.
     #[serde(default)]
     pub bearings: Vec<LinearBearing>,
     /// Global DOF indices held at zero (rows/columns removed).
@@ -452,7 +508,9 @@ impl Supports {
 /// Whirl sense of a mode relative to the spin.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Whirl {
+    /// Whirl in the spin direction (whirl ratio > 0.05).
     Forward,
+    /// Whirl against the spin (whirl ratio < −0.05).
     Backward,
     /// |whirl ratio| < 0.05: (nearly) planar, e.g. degenerate pairs at Ω = 0.
     Planar,
@@ -470,6 +528,7 @@ pub struct WhirlMode {
     /// +1 circular forward … −1 circular backward (2·Σ Im(X Ȳ)/Σ(|X|²+|Y|²), tilts
     /// included via the slope vector (Γ, −β) scaled by the rotor length).
     pub whirl_ratio: f64,
+    /// Whirl sense classified from `whirl_ratio`.
     pub direction: Whirl,
 }
 
@@ -552,6 +611,7 @@ impl Rotor {
         Self::new(RotorSpec::thesis_compressor()).expect("built-in compressor data is valid")
     }
 
+    /// The description it was assembled from.
     pub fn spec(&self) -> &RotorSpec {
         &self.spec
     }
@@ -567,12 +627,15 @@ impl Rotor {
     pub fn gyroscopic(&self) -> &DMatrix<f64> {
         &self.g
     }
+    /// Number of global DOFs (4 per node: x, y, β, Γ).
     pub fn ndof(&self) -> usize {
         self.m.nrows()
     }
+    /// Number of finite-element nodes.
     pub fn n_nodes(&self) -> usize {
         self.z_m.len()
     }
+    /// Axial node positions z [m], increasing from 0.
     pub fn node_positions_m(&self) -> &[f64] {
         &self.z_m
     }
@@ -580,6 +643,7 @@ impl Rotor {
     pub fn bearing_nodes(&self) -> &[usize] {
         &self.bearing_nodes
     }
+    /// Nodes of the disks, in the order of `disks`.
     pub fn disk_nodes(&self) -> &[usize] {
         &self.disk_nodes
     }
