@@ -8,6 +8,8 @@
 //! bearing centre, X along the cylinder axis; bearing angle Θ is measured from +X
 //! towards +Y, which is also the positive sense of crank/journal rotation (θc, Ω).
 
+#![warn(missing_docs)]
+
 // Physics, bottom up: geometry and grid → the modified Reynolds equation → film results →
 // solver backends (LU, SOR, GPU) → closed forms and static points; the machine (mechanism,
 // loads, injection rules, injectors, rotor) → the coupled cycle (case II) and the flexible
