@@ -1,6 +1,7 @@
 //! `oilfilm plot` and `oilfilm report`: every plot kind renders an image of the requested
 //! size from the results of a tiny study run here; bad requests fail with a clear message.
 use oilfilm::plot::{candidate_orifices, hybrid_orifice_marks, place_labels, plot, render_pressure_field, render_sweep, LabelBox, OrificeMark, PlotError, PlotKind, PlotRequest, NO_FIELDS};
+use oilfilm::plot::{format_number, robust_range, sweep_layout, SweepLayout};
 use oilfilm::results::{to_frame, write_parquet, Row};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -528,4 +529,151 @@ fn sweep_of_a_200_point_front_renders_with_few_separate_labels() {
     assert!((3..=10).contains(&n), "{n} front labels drawn (want 3..=10)");
     assert!(texts.contains(&"#0 design 0"), "the largest saving is labelled");
     assert!(texts.contains(&"#199 design 199"), "the thickest film is labelled");
+}
+
+// ---------------------------------------------------------------------------------------
+// Sweep figure: legends off the data, a robust power-saving axis, zero printed as 0.
+
+/// Savings of a 129-candidate engine-like sweep: the conventional bearing at 0 W, the bulk
+/// spread over −900..0 W, and one candidate 3.9 kW worse than the rest (the shape of
+/// `ice_hybrid_rules`).
+fn outlier_savings() -> Vec<f64> {
+    (0..129usize)
+        .map(|i| match i {
+            0 => 0.0,
+            87 => -3897.0,
+            _ => -900.0 * ((i * 37 % 128) as f64 / 127.0).powi(2),
+        })
+        .collect()
+}
+
+/// A summary (and small time series) of that sweep: layouts a–h plus the conventional
+/// bearing, whose injection power is −0 W, as the runner writes it.
+fn outlier_sweep_dir() -> PathBuf {
+    let d = tmp("outlier-sweep");
+    let savings = outlier_savings();
+    let mut summary = vec![];
+    let mut ts = vec![];
+    for (id, &saving) in savings.iter().enumerate() {
+        let layout = if id == 0 { "conventional".to_string() } else { ((b'a' + ((id - 1) % 8) as u8) as char).to_string() };
+        let p_high = if id == 0 { 0.0 } else { 6.0 + 2.0 * ((id - 1) / 8 % 4) as f64 };
+        let mut r = Row::new();
+        r.set("candidate_id", id).set("label", format!("{layout} {p_high} MPa")).set("speed_rpm", 3000.0).set("status", "ok").set("error", "");
+        r.set("h_min_um", 5.0 + 4.0 * ((id * 53 % 129) as f64 / 128.0)).set("p_max_mpa", 50.0).set("friction_power_w", 170.0 - saving);
+        r.set("injection_power_w", if id == 0 { -0.0 } else { 10.0 * p_high }).set("layout", layout.as_str()).set("p_inj_high_mpa", p_high);
+        r.set("power_saving_w", saving).set("power_saving_pct", saving / 1.7);
+        summary.push(r);
+        for s in 0..36 {
+            let c = 20.0 * s as f64;
+            let t = c.to_radians();
+            let mut r = Row::new();
+            r.set("candidate_id", id).set("crank_deg", c).set("x_um", 20.0 * t.cos()).set("y_um", 15.0 * t.sin()).set("eccentricity_ratio", 0.5).set("h_min_um", 15.0).set("p_max_mpa", 10.0);
+            r.set("film_force_x_n", 1000.0 * t.cos()).set("film_force_y_n", 500.0 * t.sin()).set("film_force_n", 1000.0).set("friction_power_w", 150.0);
+            ts.push(r);
+        }
+    }
+    write_parquet(&d.join("summary.parquet"), &mut to_frame(&summary).unwrap(), &[]).unwrap();
+    write_parquet(&d.join("timeseries.parquet"), &mut to_frame(&ts).unwrap(), &[]).unwrap();
+    d
+}
+
+#[test]
+fn robust_axis_range_leaves_out_a_far_outlier_and_counts_it() {
+    let v = outlier_savings();
+    let bulk_min = v.iter().copied().filter(|&s| s > -1000.0).fold(f64::INFINITY, f64::min);
+    // The plain padded range reaches the outlier; the robust one stops just past the bulk.
+    let r = robust_range(&v, true);
+    assert!(r.lo <= bulk_min && r.lo > bulk_min - 0.1 * bulk_min.abs(), "axis {:?} vs bulk down to {bulk_min}", (r.lo, r.hi));
+    assert!(r.hi >= 0.0 && r.hi < 100.0, "{r:?}");
+    assert_eq!((r.below, r.above, r.clamped()), (1, 0, 1));
+    assert_eq!(r.clamp(-3897.0), r.lo);
+    // Either end, and values that are no outliers stay in range.
+    let up: Vec<f64> = v.iter().map(|s| -s).collect();
+    let r = robust_range(&up, true);
+    assert_eq!((r.below, r.above), (0, 1));
+    let smooth: Vec<f64> = (0..50).map(|i| (i as f64 * 0.3).sin() * 40.0).collect();
+    assert_eq!(robust_range(&smooth, true).clamped(), 0);
+    // A tail that thins out beyond the quartile fences (the sweep's −712…−898 W) stays on
+    // the axis; only the point past a gap wider than one IQR is clamped.
+    let mut tail: Vec<f64> = (0..120).map(|i| -200.0 * i as f64 / 119.0).collect();
+    tail.extend([-500.0, -560.0, -640.0, -700.0, -3879.0]);
+    let r = robust_range(&tail, true);
+    assert!(r.lo <= -700.0 && r.lo > -800.0, "{r:?}");
+    assert_eq!(r.clamped(), 1);
+}
+
+/// Whether any box of `a` intersects any of `b`.
+fn any_overlap(a: &[oilfilm::plot::LabelBox], b: &[oilfilm::plot::LabelBox]) -> bool {
+    a.iter().any(|x| b.iter().any(|y| x.intersects(y)))
+}
+
+#[test]
+fn sweep_legends_stay_off_the_data_and_outliers_sit_on_the_axis_edge() {
+    let d = outlier_sweep_dir();
+    let df = oilfilm::results::read_parquet(&d.join("summary.parquet")).unwrap();
+    for (w, h) in [(1200, 800), (800, 500), (2400, 1600)] {
+        let l: SweepLayout = sweep_layout(&df, "p_inj_high_mpa", "outlier sweep", w, h).unwrap();
+        assert_eq!(l.plots.len(), 2);
+        // Nine legend entries (conventional, a–h) on the left, two on the right: all in the
+        // band above the plots, clear of every marker.
+        assert_eq!(l.legend.len(), 9 + 2, "{w}x{h}");
+        assert!(!any_overlap(&l.legend, &l.plots), "{w}x{h}: a legend entry lies inside a plotting area");
+        assert!(!any_overlap(&l.legend, &l.markers), "{w}x{h}: a legend entry covers a data point");
+        assert!(!any_overlap(&l.legend, &l.labels), "{w}x{h}: a legend entry covers a label");
+        // Labels: none on a marker, none on another label.
+        assert!(!l.labels.is_empty());
+        assert!(!any_overlap(&l.labels, &l.markers), "{w}x{h}: a label covers a data point");
+        for (i, a) in l.labels.iter().enumerate() {
+            assert!(l.labels[i + 1..].iter().all(|b| !a.intersects(b)), "{w}x{h}: labels overlap");
+        }
+        // Every candidate has a marker in each panel (129 + 129 + the front's).
+        assert!(l.markers.len() > 2 * 129, "{}", l.markers.len());
+        // The axis stops at the bulk; the outlier is counted and named in the caption.
+        assert!(l.saving_range_w.0 > -1000.0 && l.saving_range_w.0 < -900.0, "{:?}", l.saving_range_w);
+        assert_eq!(l.clamped, 1);
+        let c = l.caption.as_deref().unwrap();
+        assert!(c.starts_with("1 point beyond the power-saving axis drawn at its edge (▼)") && c.contains("#87 ") && c.contains("-3897 W"), "{c}");
+    }
+    // The drawn figure says so and draws the outlier as a triangle in both panels.
+    let f = tmp("outlier-sweep-out").join("s.svg");
+    ok(&oilfilm(&["plot", d.to_str().unwrap(), "--kind", "sweep", "--x", "p_inj_high_mpa", "-o", f.to_str().unwrap()]));
+    let svg = std::fs::read_to_string(&f).unwrap();
+    assert!(svg.contains("1 point beyond the power-saving axis drawn at its edge (▼)"), "caption missing");
+    assert_eq!(svg.matches("<polygon").count(), 2, "one edge triangle per panel");
+    for t in ["conventional", "candidate", "Pareto front"] {
+        assert!(svg.lines().any(|l| l.trim() == t), "legend lacks {t:?}");
+    }
+    // Without outliers: no caption, no triangles.
+    let mut rows = vec![];
+    for i in 0..20usize {
+        let mut r = Row::new();
+        r.set("candidate_id", i).set("label", format!("c{i}")).set("status", "ok").set("h_min_um", 2.0 + 0.1 * i as f64).set("power_saving_w", 30.0 * (i as f64 * 0.3).cos().abs()).set("p_mpa", i as f64);
+        rows.push(r);
+    }
+    let l = sweep_layout(&to_frame(&rows).unwrap(), "p_mpa", "smooth", 1200, 800).unwrap();
+    assert_eq!((l.clamped, l.caption.as_deref()), (0, None));
+    assert_eq!(l.legend.len(), 2, "no layouts: only the right panel's legend");
+}
+
+#[test]
+fn report_prints_zero_for_negative_zero_and_round_off() {
+    for v in [0.0, -0.0, -1e-9, 1e-9, -4e-7] {
+        assert_eq!(format_number(v), "0", "{v:e}");
+    }
+    assert_eq!(format_number(-0.25), "-0.250");
+    assert_eq!(format_number(-3897.0), "-3897");
+    assert_eq!(format_number(2.5e-3), "2.500e-3");
+    let d = outlier_sweep_dir();
+    let rep = tmp("outlier-report");
+    ok(&oilfilm(&["report", d.to_str().unwrap(), "-o", rep.to_str().unwrap(), "--top", "200"]));
+    let html = std::fs::read_to_string(rep.join("index.html")).unwrap();
+    assert!(!html.contains("-0.000"), "negative zero printed as -0.000");
+    // The conventional bearing's row: its injection power (−0 W) and power saving print as 0.
+    let cells = |line: &str, tag: &str| -> Vec<String> { line.split(&format!("</{tag}>")).filter_map(|c| c.rsplit('>').next()).map(str::to_string).collect() };
+    let header = cells(html.lines().find(|l| l.starts_with("<tr><th>")).expect("table header"), "th");
+    let row = cells(html.lines().find(|l| l.contains("<td class=\"l\">conventional</td>")).expect("conventional row"), "td");
+    let at = |col: &str| row[header.iter().position(|h| h == col).unwrap_or_else(|| panic!("no column {col}"))].clone();
+    assert_eq!((at("injection_power_w"), at("power_saving_w"), at("power_saving_pct")), ("0".into(), "0".into(), "0".into()), "{row:?}");
+    assert_eq!(at("h_min_um"), format_number(5.0));
+    assert!(html.contains("<img src=\"sweep.png\""));
 }
