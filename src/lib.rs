@@ -8,6 +8,8 @@
 //! bearing centre, X along the cylinder axis; bearing angle Θ is measured from +X
 //! towards +Y, which is also the positive sense of crank/journal rotation (θc, Ω).
 
+#![warn(missing_docs)]
+
 pub mod backend;
 pub mod bearing;
 pub mod cavitation;
@@ -31,6 +33,7 @@ pub mod mechanism;
 pub mod cycle;
 pub mod flexible;
 pub mod design;
+pub mod expr;
 pub mod rotor;
 pub mod plot;
 pub mod results;

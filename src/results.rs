@@ -267,37 +267,61 @@ pub fn scan_summaries(paths: &[PathBuf]) -> Result<LazyFrame, ResultsError> {
     Ok(concat_diagonal(frames)?.lazy())
 }
 
-/// Parses a filter such as `h_min_um > 6 and status == "ok"`: comparisons of a column with
-/// a number or a quoted string, joined by `and`.
+/// Parses a filter such as `h_min_um > 6 and status == "ok"` into a polars expression.
+///
+/// The text follows [`crate::expr`]'s grammar; a filter is comparisons `<column> <op>
+/// <value>` (op one of `< <= > >= == !=`; value a number, `-` a number, a quoted string,
+/// or a bare word, which is text unless it reads as a number: `status == ok`; `none` is
+/// the text "none") joined by `and`, `or`, `not` and parentheses.
 pub fn parse_filter(text: &str) -> Result<Expr, ResultsError> {
-    let mut out: Option<Expr> = None;
-    for clause in text.split(" and ") {
-        let clause = clause.trim();
-        let op = ["<=", ">=", "==", "!=", "<", ">"]
-            .into_iter()
-            .find(|op| clause.contains(op))
-            .ok_or_else(|| ResultsError::Shape(format!("filter '{clause}': expected <column> <op> <value> with op one of < <= > >= == !=")))?;
-        let (name, value) = clause.split_once(op).expect("op found above");
-        let (name, value) = (name.trim(), value.trim());
-        if name.is_empty() || value.is_empty() {
-            return Err(ResultsError::Shape(format!("filter '{clause}': expected <column> <op> <value>")));
+    let bad = |m: String| ResultsError::Shape(format!("filter '{text}': {m}"));
+    let ast = crate::expr::parse(text).map_err(|e| bad(e.message))?;
+    filter_expr(&ast).map_err(bad)
+}
+
+/// The polars expression of a parsed filter (see [`parse_filter`]).
+fn filter_expr(e: &crate::expr::Expr) -> Result<Expr, String> {
+    use crate::expr::{CmpOp, ExprKind};
+    let expected = |at: usize| format!("expected <column> <op> <value> with op one of < <= > >= == != at column {at}");
+    Ok(match &e.kind {
+        ExprKind::And(a, b) => filter_expr(a)?.and(filter_expr(b)?),
+        ExprKind::Or(a, b) => filter_expr(a)?.or(filter_expr(b)?),
+        ExprKind::Not(a) => filter_expr(a)?.not(),
+        ExprKind::Cmp(op, l, r) => {
+            let ExprKind::Ident(name) = &l.kind else {
+                return Err(format!("{}: the left side must be a column name", expected(l.col)));
+            };
+            let Some(rhs) = filter_value(r) else {
+                return Err(format!("{}: the right side must be a number or a text (quote text such as \"180+240\")", expected(r.col)));
+            };
+            let c = col(name.as_str());
+            match op {
+                CmpOp::Le => c.lt_eq(rhs),
+                CmpOp::Ge => c.gt_eq(rhs),
+                CmpOp::Eq => c.eq(rhs),
+                CmpOp::Ne => c.neq(rhs),
+                CmpOp::Lt => c.lt(rhs),
+                CmpOp::Gt => c.gt(rhs),
+            }
         }
-        let rhs = if let Ok(v) = value.parse::<f64>() { lit(v) } else { lit(value.trim_matches('"').trim_matches('\'').to_string()) };
-        let c = col(name);
-        let e = match op {
-            "<=" => c.lt_eq(rhs),
-            ">=" => c.gt_eq(rhs),
-            "==" => c.eq(rhs),
-            "!=" => c.neq(rhs),
-            "<" => c.lt(rhs),
-            _ => c.gt(rhs),
-        };
-        out = Some(match out {
-            Some(prev) => prev.and(e),
-            None => e,
-        });
+        _ => return Err(expected(e.col)),
+    })
+}
+
+/// The literal on the right of a filter comparison, if it is one.
+fn filter_value(e: &crate::expr::Expr) -> Option<Expr> {
+    use crate::expr::ExprKind;
+    match &e.kind {
+        ExprKind::Num(v) => Some(lit(*v)),
+        ExprKind::Neg(a) => match a.kind {
+            ExprKind::Num(v) => Some(lit(-v)),
+            _ => None,
+        },
+        ExprKind::Str(s) => Some(lit(s.clone())),
+        ExprKind::Ident(w) => Some(if let Ok(v) = w.parse::<f64>() { lit(v) } else { lit(w.clone()) }),
+        ExprKind::None => Some(lit("none".to_string())),
+        _ => None,
     }
-    out.ok_or_else(|| ResultsError::Shape("empty filter".into()))
 }
 
 /// Ranks summaries: optional filter, sort by `by` (descending unless `ascending`; NaN and
@@ -333,4 +357,74 @@ pub fn rank(lf: LazyFrame, by: &str, ascending: bool, filter: Option<&str>, top:
     let mut df = df;
     df.insert_column(0, Column::new("rank".into(), (1..=n as i64).collect::<Vec<i64>>())).map_err(|e| ResultsError::Shape(e.to_string()))?;
     Ok(df)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::expr;
+
+    fn frame() -> DataFrame {
+        let (a, b, s) = ([1.0, 2.5, -3.0, 4.0, 0.0, 7.0], [10.0, 20.0, 30.0, 40.0, 50.0, 60.0], ["ok", "failed", "ok", "ok", "x y", "failed"]);
+        let rows: Vec<Row> = (0..6)
+            .map(|i| {
+                let mut r = Row::new();
+                r.set("a", a[i]).set("b", b[i]).set("s", s[i]);
+                r
+            })
+            .collect();
+        to_frame(&rows).unwrap()
+    }
+
+    fn kept(df: &DataFrame, filter: &str) -> Vec<f64> {
+        let out = df.clone().lazy().filter(parse_filter(filter).unwrap()).collect().unwrap();
+        out.column("b").unwrap().f64().unwrap().into_no_null_iter().collect()
+    }
+
+    /// The polars filter and `expr::Expr::eval` (what constraints use) keep the same rows.
+    #[test]
+    fn filter_agrees_with_expr_eval() {
+        let df = frame();
+        let rows = frame_to_rows(&df).unwrap();
+        for text in [
+            "a > 1 and b <= 40 or s == 'x y'",
+            "not a > 1 or b == 20",
+            "not (a > 1 or b == 20)",
+            "a != 4 and (s == \"ok\" or s == 'failed') and not b < 15",
+            "a >= -3 and a < 2.5",
+            "s != 'ok' || a == 0 && b > 45",
+            "!(a <= 0)",
+        ] {
+            let ast = expr::parse(text).unwrap();
+            let want: Vec<f64> = rows
+                .iter()
+                .filter(|r| {
+                    let var = |n: &String| match r.get(n) {
+                        Some(Value::F64(x)) => expr::Value::Num(*x),
+                        Some(Value::Str(x)) => expr::Value::Str(x.clone()),
+                        other => panic!("{n}: {other:?}"),
+                    };
+                    ast.eval(&var) == Ok(expr::Value::Bool(true))
+                })
+                .map(|r| match r.get("b") {
+                    Some(Value::F64(b)) => *b,
+                    other => panic!("{other:?}"),
+                })
+                .collect();
+            assert_eq!(kept(&df, text), want, "{text}");
+        }
+        // A bare word on the right is text (`status == ok`), or a number if it reads as one.
+        assert_eq!(kept(&df, "s == ok"), kept(&df, "s == 'ok'"));
+        assert_eq!(kept(&df, "a < inf and b > -1e1"), vec![10.0, 20.0, 30.0, 40.0, 50.0, 60.0]);
+    }
+
+    #[test]
+    fn filter_errors_name_the_filter_and_column() {
+        let err = |t: &str| parse_filter(t).map(|_| ()).unwrap_err().to_string();
+        assert!(err("h_min_um").contains("filter 'h_min_um': expected <column> <op> <value> with op one of < <= > >= == != at column 1"), "{}", err("h_min_um"));
+        assert!(err("x + 1 > 2").contains("at column 1: the left side must be a column name"));
+        assert!(err("layout == 180+240").contains("at column 11: the right side must be a number or a text"));
+        assert!(err("h > 1 and").contains("expected a value at column 10 (end of expression)"));
+        assert!(err("h > 1 and (b < 2 or c)").contains("expected <column> <op> <value>"));
+    }
 }
