@@ -16,6 +16,7 @@
 // crankshaft (case III).
 pub mod bearing;
 pub mod cavitation;
+pub mod expr;
 pub mod grid;
 pub mod reynolds;
 pub mod film;
