@@ -34,8 +34,8 @@ fn bench(c: &mut Criterion) {
     let grid = Grid::new(&bearing, GridSpec::default()).unwrap();
     let opts = FilmOptions { cavitation: Cavitation::Reynolds, ..Default::default() };
     let params = SolverParams::default();
-    let software = oilfilm::gpu::auto().map(|a| a.software).unwrap_or(true);
-    if let Ok(a) = oilfilm::gpu::auto() {
+    let software = oilfilm::backend::gpu::auto().map(|a| a.software).unwrap_or(true);
+    if let Ok(a) = oilfilm::backend::gpu::auto() {
         eprintln!("GPU adapter: {a}");
     }
     let sizes: Vec<usize> = env_list("OILFILM_BENCH_SIZES")

@@ -43,7 +43,7 @@ fn sweep(c: &mut Criterion) {
     });
     // A software adapter (lavapipe) needs minutes per sweep: its figure comes from one
     // `oilfilm run` instead (README); OILFILM_BENCH_SOFTWARE_GPU=1 benches it anyway.
-    let hardware = oilfilm::gpu::auto().map(|a| !a.software).unwrap_or(false);
+    let hardware = oilfilm::backend::gpu::auto().map(|a| !a.software).unwrap_or(false);
     let software_ok = std::env::var("OILFILM_BENCH_SOFTWARE_GPU").is_ok_and(|v| v == "1");
     match make_backend(SolverKind::Gpu, SolverParams::default()).map_err(|e| e.to_string()).and_then(|b| if hardware || software_ok { Ok(b) } else { Err("software adapter only".into()) }) {
         Ok(mut be) => {

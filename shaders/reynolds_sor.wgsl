@@ -1,6 +1,7 @@
 // Red-black SOR for the modified Reynolds equation (thesis Eq. 4.1 in the flux form of
 // Eq. 4.4, see src/reynolds.rs), one workgroup per grid, the whole field in workgroup
-// memory.  Paired with `src/gpu/sor.rs::SorKernel`.
+// memory.  Paired with `src/backend/gpu/sor.rs::SorKernel`; the structs and bindings 0–6
+// come from `prelude.wgsl`, which the host prepends when the shader loads.
 //
 // Node (j, k), 1 ≤ k ≤ nz−2, balance multiplied by 12μ/c³:
 //   aP p − aE·eo·p_E − aW·wo·p_W − aN p_N − aS p_S = aO Pᵢ − wz_k srcⱼ
@@ -13,7 +14,7 @@
 // sweeps without touching global memory; one dispatch solves the whole batch.
 
 const WG: u32 = 256u;
-// Workgroup-memory capacity (32 KB total, see src/gpu/mod.rs::SHARED_BYTES).
+// Workgroup-memory capacity (32 KB total, see src/backend/gpu/mod.rs::SHARED_BYTES).
 const MAX_NODES: u32 = 4096u;
 const MAX_NT: u32 = 256u;
 const MAX_NZ: u32 = 128u;
@@ -29,91 +30,6 @@ const FLAG_ZERO: u32 = 4u;
 const STATUS_OK: u32 = 0u;
 const STATUS_NO_CONVERGENCE: u32 = 1u;
 const STATUS_NON_FINITE: u32 = 2u;
-
-struct Batch {
-    n_grids: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
-}
-
-struct GridParams {
-    nt: u32,
-    nz: u32,
-    field_off: u32,
-    j_off: u32,
-    k_off: u32,
-    on_off: u32,
-    n_on: u32,
-    flags: u32,
-    max_iter: u32,
-    omega: f32,
-    // Absolute stopping threshold tolerance·‖b‖∞ and 1/‖b‖∞ (for the reported residual).
-    tol_abs: f32,
-    inv_bscale: f32,
-    osum_off: u32,
-    n_orif: u32,
-    // Inlet columns for the inflow integral: jn downstream, jm upstream (0xffffffff: the cut).
-    jn: u32,
-    jm: u32,
-    // Stop when the largest Gauss–Seidel correction |gs − p| < ptol · max|p| (f32-safe test).
-    ptol: f32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
-}
-
-struct JCoef {
-    aeo: f32,
-    awo: f32,
-    ath: f32,
-    t: f32,
-    src: f32,
-    cx: f32,
-    cy: f32,
-    cf: f32,
-}
-
-struct KCoef {
-    wz: f32,
-    an: f32,
-    as_: f32,
-    _pad0: f32,
-}
-
-struct OrNode {
-    idx: u32,
-    oid: u32,
-    a_o: f32,
-    b_o: f32,
-    w: f32,
-    _pad0: f32,
-    _pad1: f32,
-    _pad2: f32,
-}
-
-struct GridOut {
-    iterations: u32,
-    status: u32,
-    residual: f32,
-    p_max: f32,
-    i_max: u32,
-    fx: f32,
-    fy: f32,
-    fric_p: f32,
-    q_side_sum: f32,
-    inlet_sum: f32,
-    _pad0: f32,
-    _pad1: f32,
-}
-
-@group(0) @binding(0) var<uniform> batch: Batch;
-@group(0) @binding(1) var<storage, read> grids: array<GridParams>;
-@group(0) @binding(2) var<storage, read> jcoef: array<JCoef>;
-@group(0) @binding(3) var<storage, read> kcoef: array<KCoef>;
-@group(0) @binding(4) var<storage, read> onodes: array<OrNode>;
-@group(0) @binding(5) var<storage, read_write> field: array<f32>;
-@group(0) @binding(6) var<storage, read_write> outs: array<GridOut>;
 
 var<workgroup> p: array<f32, MAX_NODES>;
 var<workgroup> jc: array<vec4<f32>, MAX_NT>;   // aeo, awo, ath, T

@@ -20,16 +20,23 @@ use std::f64::consts::PI;
 /// Integrated results of one film solve. Forces act on the journal.
 #[derive(Debug, Clone, PartialEq, Serialize, Default)]
 pub struct FilmResult {
+    /// Film force on the journal along X, N.
     pub force_x_n: f64,
+    /// Film force on the journal along Y, N.
     pub force_y_n: f64,
     /// Component along the line of centres, positive towards the bearing centre (load-carrying).
     pub force_radial_n: f64,
     /// Component across the line of centres, positive in the direction of rotation (+Θ).
     pub force_tangential_n: f64,
+    /// Highest film pressure, Pa (after cavitation: ≥ 0).
     pub p_max_pa: f64,
+    /// Bearing angle Θ of the p_max node, degrees in [0, 360).
     pub p_max_theta_deg: f64,
+    /// Axial position of the p_max node from the edge z = 0, m.
     pub p_max_z_m: f64,
+    /// Minimum film thickness c (1 − ε), m.
     pub h_min_m: f64,
+    /// Bearing angle Θ of the minimum film thickness (the line of centres), degrees in [0, 360).
     pub h_min_theta_deg: f64,
     /// Viscous friction force on the journal, N (signed with Ω).
     pub friction_force_n: f64,
@@ -48,11 +55,14 @@ pub struct FilmResult {
     pub q_side_m3_s: f64,
     /// Circumferential flow entering the film at the line of largest gap, m³/s.
     pub q_inlet_m3_s: f64,
+    /// Solver iterations: SOR sweeps, LU active-set iterations (0 for closed forms).
     pub iterations: usize,
+    /// Final relative residual ‖b − A p‖∞ / ‖b‖∞, dimensionless (0 for closed forms).
     pub residual: f64,
 }
 
 impl FilmResult {
+    /// Magnitude of the film force, |(Fx, Fy)|, N.
     pub fn force_n(&self) -> f64 {
         self.force_x_n.hypot(self.force_y_n)
     }

@@ -651,10 +651,7 @@ pub fn run_study_case(study: &Study, speed_rpm: f64) -> Result<FlexibleResult, S
             let grids = bearings.iter().map(|b| crate::grid::Grid::new(b, spec)).collect::<Result<Vec<_>, _>>().map_err(|e| e.to_string())?;
             let mut backend = make_backend(study.film.solver, study.film.solver_params).map_err(|e| e.to_string())?;
             let mut film = |i: usize, _deg: f64, s: &JournalState| {
-                backend
-                    .solve_batch(&[FilmProblem { slot: i, bearing: &bearings[i], grid: &grids[i], options: &opts, state: *s, p_inj_pa: &[] }])
-                    .pop()
-                    .expect("one result per problem")
+                backend.solve_one(&FilmProblem { slot: i, bearing: &bearings[i], grid: &grids[i], options: &opts, state: *s, p_inj_pa: &[] })
             };
             run(&mut film)
         }

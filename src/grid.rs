@@ -39,12 +39,16 @@ impl Default for GridSpec {
     }
 }
 
+/// Why a grid specification is invalid.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum GridError {
+    /// Nθ is odd or outside 8..=4096.
     #[error("grid.n_theta = {0} is out of range: an even number from 8 to 4096")]
     Theta(usize),
+    /// Nz is outside 5..=1025.
     #[error("grid.n_z = {0} is out of range: 5 ≤ n_z ≤ 1025")]
     Z(usize),
+    /// The text is not `<n_theta>x<n_z>`.
     #[error("grid '{0}' is not of the form <n_theta>x<n_z>, e.g. 90x21")]
     Parse(String),
 }
@@ -62,6 +66,7 @@ impl std::str::FromStr for GridSpec {
 }
 
 impl GridSpec {
+    /// Checks the ranges: Nθ even in 8..=4096, Nz in 5..=1025.
     pub fn validate(&self) -> Result<(), GridError> {
         if self.n_theta < 8 || self.n_theta > 4096 || self.n_theta % 2 != 0 {
             return Err(GridError::Theta(self.n_theta));
@@ -167,15 +172,19 @@ impl Grid {
         Ok(g)
     }
 
+    /// Circumferential nodes Nθ.
     pub fn n_theta(&self) -> usize {
         self.theta.len()
     }
+    /// Axial nodes Nz, both edges included.
     pub fn n_z(&self) -> usize {
         self.z.len()
     }
+    /// Nodes in all, Nθ · Nz (the length of a flat field).
     pub fn len(&self) -> usize {
         self.theta.len() * self.z.len()
     }
+    /// Whether the grid has no nodes (never for a grid from [`Grid::new`]).
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }

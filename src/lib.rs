@@ -8,12 +8,13 @@
 //! bearing centre, X along the cylinder axis; bearing angle Θ is measured from +X
 //! towards +Y, which is also the positive sense of crank/journal rotation (θc, Ω).
 
+#![warn(missing_docs)]
+
 pub mod backend;
 pub mod bearing;
 pub mod cavitation;
 pub mod closed_form;
 pub mod film;
-pub mod gpu;
 pub mod grid;
 pub mod reynolds;
 pub mod statics;

@@ -54,8 +54,10 @@ pub enum CircumferentialBoundary {
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FilmOptions {
+    /// Cavitation model: Gumbel (solve, then clip p < 0) or Swift–Stieber (p ≥ 0 enforced).
     #[serde(default)]
     pub cavitation: Cavitation,
+    /// Circumferential boundary: p = 0 at the largest gap, or a periodic film.
     #[serde(default)]
     pub boundary: CircumferentialBoundary,
 }
@@ -63,16 +65,40 @@ pub struct FilmOptions {
 /// Why a film solve failed. A failed candidate records this as its reason.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum FilmError {
+    /// The journal touches the bearing: eccentricity ≥ clearance.
     #[error("film contact: minimum film thickness {h_min_m:.3e} m ≤ 0 (eccentricity ratio {eps:.4})")]
-    Contact { h_min_m: f64, eps: f64 },
+    Contact {
+        /// Minimum film thickness c − e, m (≤ 0).
+        h_min_m: f64,
+        /// Eccentricity ratio e/c (≥ 1).
+        eps: f64,
+    },
+    /// The iterative solver hit its sweep cap (or the LU active set its iteration cap).
     #[error("no convergence after {iterations} iterations (residual {residual:.3e} > tolerance {tolerance:.1e})")]
-    NoConvergence { iterations: usize, residual: f64, tolerance: f64 },
+    NoConvergence {
+        /// Sweeps (SOR) or active-set iterations (LU) performed.
+        iterations: usize,
+        /// Relative residual ‖b − A p‖∞ / ‖b‖∞ reached (dimensionless).
+        residual: f64,
+        /// Relative residual asked for (dimensionless).
+        tolerance: f64,
+    },
+    /// A NaN or infinity in the journal state, an injection pressure or the solution.
     #[error("non-finite input or result: {0}")]
     NonFinite(String),
+    /// Fewer injection pressures than the bearing's orifices have channels.
     #[error("injection pressures: {expected} channels expected, {got} given")]
-    Channels { expected: usize, got: usize },
+    Channels {
+        /// Channels the bearing's orifices use.
+        expected: usize,
+        /// Pressures given.
+        got: usize,
+    },
+    /// The sparse LU factorisation failed (e.g. a singular matrix).
     #[error("linear solver failure: {0}")]
     Factorization(String),
+    /// The backend could not run the solve (no GPU adapter, a grid over the GPU's limits,
+    /// a device error), with the reason.
     #[error("backend: {0}")]
     Backend(String),
 }
@@ -80,33 +106,44 @@ pub enum FilmError {
 /// The discrete system of one film solve, in separable form.
 #[derive(Debug, Clone)]
 pub struct Stencil {
+    /// Circumferential nodes Nθ.
     pub nt: usize,
+    /// Axial nodes Nz, both edges included.
     pub nz: usize,
-    /// Per j: `H_e³/(r δ_e)`, `H_w³/(r δ_w)` (multiply by wz_k).
+    /// Per j: `H_e³/(r δ_e)`, 1/m (multiply by wz_k for aE).
     pub ae: Vec<f64>,
+    /// Per j: `H_w³/(r δ_w)`, 1/m (multiply by wz_k for aW).
     pub aw: Vec<f64>,
-    /// Per j: 1 where the east/west neighbour is an unknown, 0 where it is the film-start cut.
+    /// Per j: 1 where the east neighbour is an unknown, 0 where it is the film-start cut.
     pub east_open: Vec<f64>,
+    /// Per j: 1 where the west neighbour is an unknown, 0 where it is the film-start cut.
     pub west_open: Vec<f64>,
-    /// Per j: control-volume width (rad), H³ at the node, and the source per unit wz (Pa).
+    /// Per j: control-volume width wθ, rad.
     pub wth: Vec<f64>,
+    /// Per j: H³ at the node (H = h/c, dimensionless).
     pub h3: Vec<f64>,
+    /// Per j: the source (wedge and squeeze terms), Pa per m of wz: b = aO Pᵢ − wz_k srcⱼ.
     pub src: Vec<f64>,
-    /// Per j: H at the node, Ḣ = ḣ/c (1/s).
+    /// Per j: dimensionless film thickness H = h/c at the node.
     pub hn: Vec<f64>,
-    /// Per k: trapezoid width wz (m), r/δz to north and south (0 on edges).
+    /// Per k: trapezoid width wz, m.
     pub wz: Vec<f64>,
+    /// Per k: r/δz to the north neighbour (dimensionless; 0 on the last edge).
     pub an: Vec<f64>,
+    /// Per k: r/δz to the south neighbour (dimensionless; 0 on the first edge).
     pub as_: Vec<f64>,
-    /// Per node: `3 r ⊙̄/(lₒ c³)`; multiply by wθ wz for aO. Shares the grid's orifice ids.
+    /// Per node: `3 r ⊙̄/(lₒ c³)`, 1/m; multiply by wθ wz for aO (0 outside orifices).
     pub ocoef: Vec<f64>,
+    /// Per node: orifice index, the grid's `orifice_id` (`u32::MAX` outside orifices).
     pub oid: Vec<u32>,
     /// Injection pressure of each orifice (Pa).
     pub p_orifice: Vec<f64>,
-    /// Film-start cut: the node before the cut, distance fractions (δ_e of jc, δ_w of jc+1).
+    /// Film-start cut: the node jc before the cut, the distance δ_e from jc to the cut and
+    /// δ_w from the cut to jc+1, rad. `None` for a periodic film.
     pub cut: Option<(usize, f64, f64)>,
-    /// max |b| over the nodes, for relative residuals; 0 means the solution is p ≡ 0.
+    /// max |b| over the nodes, Pa, for relative residuals; 0 means the solution is p ≡ 0.
     pub b_scale: f64,
+    /// Cavitation model the solvers apply (projection for Swift–Stieber, clipping for Gumbel).
     pub cavitation: Cavitation,
 }
 

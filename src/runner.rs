@@ -149,7 +149,7 @@ pub struct OwnBackend(pub Box<dyn crate::backend::FilmBackend>);
 
 impl CaseFilm for OwnBackend {
     fn solve(&mut self, problem: &FilmProblem<'_>) -> Result<crate::film::FilmResult, FilmError> {
-        self.0.solve_batch(&[FilmProblem { slot: 0, ..*problem }]).pop().expect("one result per problem")
+        self.0.solve_one(&FilmProblem { slot: 0, ..*problem })
     }
     fn pressure_field(&mut self) -> Option<Vec<f64>> {
         self.0.pressure_field(0)
@@ -428,7 +428,7 @@ pub fn backend_label(study: &Study) -> String {
         FilmModel::Finite => match study.film.solver {
             SolverKind::Sor => "cpu-sor".into(),
             SolverKind::Lu => "cpu-lu".into(),
-            SolverKind::Gpu => match crate::gpu::auto() {
+            SolverKind::Gpu => match crate::backend::gpu::auto() {
                 Ok(a) => format!("gpu {}", a.name),
                 Err(_) => "gpu".into(),
             },

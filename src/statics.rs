@@ -16,14 +16,26 @@ use serde::Serialize;
 use std::f64::consts::PI;
 use thiserror::Error;
 
+/// Why a static point could not be computed.
 #[derive(Debug, Error)]
 pub enum StaticError {
+    /// An argument outside its range.
     #[error("{field} = {value} is out of range: {allowed}")]
-    Range { field: &'static str, value: f64, allowed: &'static str },
+    Range {
+        /// The argument's name (`eps`, `speed`).
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// The allowed range, in words.
+        allowed: &'static str,
+    },
+    /// The bearing geometry is invalid.
     #[error(transparent)]
     Geometry(#[from] crate::bearing::GeometryError),
+    /// The grid specification is invalid.
     #[error(transparent)]
     Grid(#[from] GridError),
+    /// The film solve failed.
     #[error(transparent)]
     Film(#[from] FilmError),
 }
@@ -31,13 +43,21 @@ pub enum StaticError {
 /// Dimensionless performance of a steadily loaded bearing.
 #[derive(Debug, Clone, Serialize)]
 pub struct StaticPoint {
+    /// Sommerfeld number S = (r/c)² μ N / P, N in rev/s, P = W / (L·D) (dimensionless).
     pub sommerfeld: f64,
+    /// Attitude angle φ between the load line and the line of centres, degrees.
     pub attitude_deg: f64,
+    /// Friction variable (r/c)·f with f = F_friction / W (dimensionless).
     pub friction_variable: f64,
+    /// Mean load pressure over peak film pressure, P / p_max (dimensionless).
     pub p_over_pmax: f64,
+    /// Flow variable Q / (r c N L), Q the flow entering at the largest gap (dimensionless).
     pub flow_variable: f64,
+    /// Side-flow ratio Q_s / Q (dimensionless).
     pub side_flow_ratio: f64,
+    /// The film solver's iterations (see [`FilmResult::iterations`]).
     pub iterations: usize,
+    /// The film solver's final relative residual (dimensionless).
     pub residual: f64,
     /// Dimensional results behind the numbers (not part of the stable JSON keys above).
     #[serde(skip)]
@@ -72,7 +92,7 @@ pub fn static_point(
     let grid = Grid::new(bearing, grid_spec)?;
     let state = JournalState::at_eccentricity(bearing.clearance_m, eps, 0.0, 2.0 * PI * speed_rev_s);
     let pb = FilmProblem { slot: 0, bearing, grid: &grid, options, state, p_inj_pa };
-    let film = backend.solve_batch(&[pb]).pop().expect("one result per problem")?;
+    let film = backend.solve_one(&pb)?;
     Ok(dimensionless(bearing, speed_rev_s, film))
 }
 

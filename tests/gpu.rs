@@ -1,14 +1,15 @@
 //! GPU backend tests.
 //!
-//! * Shader checks (no adapter needed): every `shaders/*.wgsl` parses and validates with
-//!   naga; host `#[repr(C)]` structs match naga's layout of the WGSL structs.
+//! * Shader checks (no adapter needed): every kernel's composed source (`prelude.wgsl`
+//!   followed by its body, as the backend loads it) parses and validates with naga; host
+//!   `#[repr(C)]` structs match naga's layout of the WGSL structs.
 //! * Oracle tests (need an adapter — Mesa lavapipe is enough): GPU vs the f64 LU / SOR
 //!   backends. Without an adapter they fail, unless `OILFILM_ALLOW_NO_GPU=1`, in which
 //!   case they print a skip line and pass.
 
 mod common;
 use oilfilm::backend::{make_backend, FilmBackend, FilmProblem, SolverKind, SolverParams};
-use oilfilm::gpu::{self, types};
+use oilfilm::backend::gpu::{self, types};
 use oilfilm::statics::{static_point, unit_bearing};
 use oilfilm::{Bearing, Cavitation, FilmError, FilmOptions, FilmResult, Grid, GridSpec, JournalState, Orifice};
 use std::f64::consts::PI;
@@ -26,6 +27,11 @@ fn shader_files() -> Vec<(String, String)> {
     v
 }
 
+/// The WGSL the backend compiles, one complete module per kernel (prelude + body).
+fn kernel_sources() -> [(&'static str, &'static str); 2] {
+    [("reynolds_sor", gpu::sor::SOURCE), ("film_integrals", gpu::integrals::SOURCE)]
+}
+
 fn parse(name: &str, src: &str) -> naga::Module {
     naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)))
 }
@@ -33,23 +39,28 @@ fn parse(name: &str, src: &str) -> naga::Module {
 #[test]
 fn shaders_parse_and_validate() {
     let files = shader_files();
-    assert!(files.len() >= 2, "expected the SOR and integral shaders, found {}", files.len());
-    for (name, src) in &files {
+    assert!(files.len() >= 3, "expected the prelude, SOR and integral shaders, found {}", files.len());
+    for (name, src) in kernel_sources() {
         let module = parse(name, src);
         naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default())
             .validate(&module)
             .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
     }
-    // The Rust side embeds the same files.
-    assert!(files.iter().any(|(_, s)| s == gpu::sor::SOURCE));
-    assert!(files.iter().any(|(_, s)| s == gpu::integrals::SOURCE));
+    // The Rust side embeds the same files: the prelude, and each other file as the body of
+    // a kernel composed as prelude + body (so no file escapes the validation above).
+    let (prelude, bodies): (Vec<_>, Vec<_>) = files.iter().partition(|(n, _)| n.ends_with("prelude.wgsl"));
+    assert!(prelude.len() == 1 && prelude[0].1 == gpu::PRELUDE, "shaders/prelude.wgsl is the embedded prelude");
+    for (name, body) in bodies {
+        let composed = format!("{}{body}", gpu::PRELUDE);
+        assert!(kernel_sources().iter().any(|(_, s)| *s == composed), "{name} is not composed into a kernel");
+    }
 }
 
 #[test]
 fn host_structs_match_shader_layout() {
     let host = types::host_layouts();
-    for (name, src) in shader_files() {
-        let module = parse(&name, &src);
+    for (name, src) in kernel_sources() {
+        let module = parse(name, src);
         let mut layouter = naga::proc::Layouter::default();
         layouter.update(module.to_ctx()).expect("layout");
         let mut seen = 0;

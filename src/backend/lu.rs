@@ -160,6 +160,9 @@ pub struct LuBackend {
 }
 
 impl LuBackend {
+    /// A backend with no stored fields or factorisation patterns; `params.tolerance` drives
+    /// the Swift–Stieber active set. Sets faer's global parallelism to sequential (grids
+    /// run in parallel over rayon instead).
     pub fn new(params: SolverParams) -> Self {
         faer::set_global_parallelism(faer::Par::Seq);
         LuBackend { params, patterns: HashMap::new(), fields: Fields::default() }

@@ -6,6 +6,7 @@
 //! (on the host or on the device) and warm-starts the next solve of the same slot from it.
 //! Slots are independent, so results never depend on how a batch is split over threads.
 
+pub mod gpu;
 pub mod lu;
 pub mod sor;
 
@@ -20,9 +21,13 @@ use serde::{Deserialize, Serialize};
 pub struct FilmProblem<'a> {
     /// Warm-start storage index (one per candidate).
     pub slot: usize,
+    /// Bearing geometry, oil viscosity and orifices (SI units, see [`Bearing`]).
     pub bearing: &'a Bearing,
+    /// The finite-difference grid of `bearing` the film is solved on.
     pub grid: &'a Grid,
+    /// Cavitation model and circumferential boundary condition.
     pub options: &'a FilmOptions,
+    /// Journal position (m), velocity (m/s) and spin (rad/s) relative to the bearing.
     pub state: JournalState,
     /// Pressure of each injection channel, Pa.
     pub p_inj_pa: &'a [f64],
@@ -66,6 +71,16 @@ pub trait FilmBackend: Send {
     /// Solves every problem of the batch. Results come back in the batch's order; a
     /// failed element does not affect the others.
     fn solve_batch(&mut self, batch: &[FilmProblem<'_>]) -> Vec<Result<FilmResult, FilmError>>;
+    /// Solves one problem. Provided: exactly [`solve_batch`](Self::solve_batch) of the
+    /// one-element batch `[*problem]`, so the result, the warm start it uses and the field
+    /// it stores for `problem.slot` are bit for bit those of that batch; a failed solve comes
+    /// back as its error. Override only with something equivalent (e.g. a faster path).
+    ///
+    /// # Panics
+    /// If `solve_batch` breaks its contract of one result per problem.
+    fn solve_one(&mut self, problem: &FilmProblem<'_>) -> Result<FilmResult, FilmError> {
+        self.solve_batch(std::slice::from_ref(problem)).pop().expect("one result per problem")
+    }
     /// The last converged pressure field of a slot (Pa, flat `k·Nθ + j`, cavitation applied).
     fn pressure_field(&mut self, slot: usize) -> Option<Vec<f64>>;
     /// Forgets a slot's warm start (e.g. when a candidate leaves the sweep).
@@ -76,9 +91,12 @@ pub trait FilmBackend: Send {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SolverKind {
+    /// CPU sparse LU (faer), f64: the reference ([`lu::LuBackend`]).
     Lu,
+    /// CPU red-black SOR, f64, rayon across grids ([`sor::SorBackend`]).
     #[default]
     Sor,
+    /// GPU red-black SOR in WGSL, f32 on the device ([`gpu::GpuBackend`]).
     Gpu,
 }
 
@@ -100,9 +118,12 @@ impl std::str::FromStr for SolverKind {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Backend {
+    /// A hardware GPU when one is present, else the CPU solver.
     Auto,
+    /// The CPU solver chosen (`sor` unless `lu` is asked for).
     #[default]
     Cpu,
+    /// The GPU backend, whatever the adapter (software adapters included).
     Gpu,
 }
 
@@ -125,7 +146,7 @@ pub fn resolve_backend(backend: Backend, cpu_solver: SolverKind) -> (SolverKind,
     match backend {
         Backend::Cpu => (cpu, format!("backend: cpu ({cpu:?})").to_lowercase()),
         Backend::Gpu => (SolverKind::Gpu, "backend: gpu".into()),
-        Backend::Auto => match crate::gpu::auto() {
+        Backend::Auto => match gpu::auto() {
             Ok(a) if !a.software => (SolverKind::Gpu, format!("backend: gpu — {a}")),
             Ok(a) => (cpu, format!("backend: cpu ({cpu:?}) — only a software GPU adapter found: {a}")),
             Err(e) => (cpu, format!("backend: cpu ({cpu:?}) — no GPU adapter ({e})")),
@@ -138,7 +159,7 @@ pub fn make_backend(kind: SolverKind, params: SolverParams) -> Result<Box<dyn Fi
     match kind {
         SolverKind::Lu => Ok(Box::new(lu::LuBackend::new(params))),
         SolverKind::Sor => Ok(Box::new(sor::SorBackend::new(params))),
-        SolverKind::Gpu => crate::gpu::GpuBackend::new(params).map(|b| Box::new(b) as Box<dyn FilmBackend>),
+        SolverKind::Gpu => gpu::GpuBackend::new(params).map(|b| Box::new(b) as Box<dyn FilmBackend>),
     }
 }
 

@@ -35,8 +35,11 @@ use std::f64::consts::PI;
 /// Outcome of one SOR solve.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SorInfo {
+    /// Sweeps performed.
     pub iterations: usize,
+    /// Relative residual ‖b − A p‖∞ / ‖b‖∞ at the end (dimensionless).
     pub residual: f64,
+    /// Over-relaxation factor ω used (dimensionless; the given one or the estimate).
     pub omega: f64,
 }
 
@@ -578,6 +581,7 @@ pub struct SorBackend {
 }
 
 impl SorBackend {
+    /// A backend with no stored fields, solving with `params`.
     pub fn new(params: SolverParams) -> Self {
         SorBackend { params, fields: Fields::default() }
     }

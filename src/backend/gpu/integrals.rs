@@ -5,7 +5,9 @@
 
 use super::kernel_pipeline;
 
-pub const SOURCE: &str = include_str!("../../shaders/film_integrals.wgsl");
+/// WGSL the pipeline compiles: [`super::PRELUDE`] followed by `shaders/film_integrals.wgsl`
+/// (also parsed and validated by `tests/gpu.rs`).
+pub const SOURCE: &str = wgsl!("film_integrals.wgsl");
 
 /// Owns the integral compute pipeline.
 pub struct IntegralKernel {
@@ -13,10 +15,12 @@ pub struct IntegralKernel {
 }
 
 impl IntegralKernel {
+    /// Compiles [`SOURCE`] into a pipeline over the batch bind-group `layout`.
     pub fn new(device: &wgpu::Device, layout: &wgpu::BindGroupLayout) -> IntegralKernel {
         IntegralKernel { pipeline: kernel_pipeline(device, layout, "film_integrals", SOURCE, "integrals") }
     }
 
+    /// Records the integrals of `n_grids` converged fields (one workgroup each) into `pass`.
     pub fn encode(&self, pass: &mut wgpu::ComputePass<'_>, bind_group: &wgpu::BindGroup, n_grids: u32) {
         let (x, y) = super::dispatch_dims(n_grids);
         pass.set_pipeline(&self.pipeline);

@@ -8,12 +8,17 @@
 
 use super::kernel_pipeline;
 
-/// WGSL source (also parsed and validated by `tests/gpu.rs`).
-pub const SOURCE: &str = include_str!("../../shaders/reynolds_sor.wgsl");
-/// Workgroup-memory capacity compiled into the shader (must match its constants).
+/// WGSL the pipeline compiles: [`super::PRELUDE`] followed by `shaders/reynolds_sor.wgsl`
+/// (also parsed and validated by `tests/gpu.rs`).
+pub const SOURCE: &str = wgsl!("reynolds_sor.wgsl");
+/// Workgroup-memory capacity compiled into the shader (must match its constants): most
+/// nodes Nθ·Nz of one grid.
 pub const MAX_NODES: usize = 4096;
+/// Most circumferential nodes Nθ of one grid.
 pub const MAX_NT: usize = 256;
+/// Most axial nodes Nz of one grid.
 pub const MAX_NZ: usize = 128;
+/// Most orifice nodes of one grid (their index is packed as a byte per node).
 pub const MAX_ORIFICE_NODES: usize = 255;
 /// Sweeps between convergence tests (`CHECK` in the shader).
 pub const CHECK_EVERY: usize = 8;
@@ -24,6 +29,7 @@ pub struct SorKernel {
 }
 
 impl SorKernel {
+    /// Compiles [`SOURCE`] into a pipeline over the batch bind-group `layout`.
     pub fn new(device: &wgpu::Device, layout: &wgpu::BindGroupLayout) -> SorKernel {
         SorKernel { pipeline: kernel_pipeline(device, layout, "reynolds_sor", SOURCE, "sor") }
     }

@@ -51,11 +51,20 @@
 //! stopping test differs as above. A slot repeated within one batch is
 //! solved in a following submission, warm-started from the earlier element.
 
+/// Composes a kernel's WGSL at compile time: `shaders/prelude.wgsl` (the structs of
+/// [`types`] and bindings 0–6, also [`PRELUDE`]) followed by `shaders/<body>`, so the
+/// shared declarations exist once and naga sees one complete module per kernel.
+macro_rules! wgsl {
+    ($body:literal) => {
+        concat!(include_str!("../../../shaders/prelude.wgsl"), include_str!(concat!("../../../shaders/", $body)))
+    };
+}
+
 pub mod integrals;
 pub mod sor;
 pub mod types;
 
-use crate::backend::{FilmBackend, FilmProblem, SolverParams};
+use super::{FilmBackend, FilmProblem, SolverParams};
 use crate::cavitation::Cavitation;
 use crate::film::FilmResult;
 use crate::reynolds::{FilmError, Stencil};
@@ -72,16 +81,22 @@ use wgpu::util::DeviceExt;
 /// this larger ω; with the mean-based ω it stopped some slowly converging grids early
 /// (2e-3 force error on one random hybrid case).
 fn gpu_omega(s: &Stencil) -> f64 {
-    crate::backend::sor::omega_estimate(s, true)
+    super::sor::omega_estimate(s, true)
 }
+
+/// `shaders/prelude.wgsl`: the WGSL head every kernel's source starts with (the structs
+/// mirrored by [`types`] and bindings 0–6 of the batch bind group).
+pub const PRELUDE: &str = include_str!("../../../shaders/prelude.wgsl");
 
 /// Workgroup memory the SOR shader declares (bytes, rounded up).
 pub const SHARED_BYTES: u32 = 32768;
 /// Lowest relative residual ‖r‖∞/‖b‖∞ the f32 solve is asked to reach (see module docs).
 pub const GPU_TOLERANCE_FLOOR: f64 = 1e-7;
 /// Pressure-correction test: ptol = max(PTOL_PER_TOL · tolerance, GPU_PTOL_FLOOR); with the
-/// default tolerance 1e-7 that is 1e-6 of max|p|, a few f32 ulps above the rounding floor.
+/// default tolerance (1e-8) that is the floor, 1e-6 of max|p|, a few f32 ulps above the
+/// rounding floor. Dimensionless factor on the requested tolerance.
 pub const PTOL_PER_TOL: f64 = 10.0;
+/// Lowest ptol, relative to max|p| (dimensionless; see [`PTOL_PER_TOL`]).
 pub const GPU_PTOL_FLOOR: f64 = 1e-6;
 /// Grids per submission: bounds the packed arrays well below binding-size limits.
 const MAX_CHUNK: usize = 8192;
@@ -89,9 +104,13 @@ const MAX_CHUNK: usize = 8192;
 /// The adapter a GPU backend runs on.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AdapterSummary {
+    /// Adapter name as the driver reports it (lavapipe: `llvmpipe (LLVM …)`).
     pub name: String,
+    /// Graphics API wgpu opened it through (`Vulkan`, `Metal`, `Dx12`, `Gl`).
     pub backend: String,
+    /// Driver name and version info, empty when the driver reports none.
     pub driver: String,
+    /// Integrated, discrete, virtual or CPU device.
     pub device_type: wgpu::DeviceType,
     /// A CPU implementation (llvmpipe / lavapipe / WARP): correct but slow.
     pub software: bool,
