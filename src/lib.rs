@@ -21,7 +21,6 @@ pub mod grid;
 pub mod reynolds;
 pub mod film;
 pub mod backend;
-pub mod gpu;
 pub mod closed_form;
 pub mod statics;
 pub mod mechanism;

@@ -28,7 +28,7 @@ pub struct OwnBackend(pub Box<dyn FilmBackend>);
 
 impl CaseFilm for OwnBackend {
     fn solve(&mut self, problem: &FilmProblem<'_>) -> Result<FilmResult, FilmError> {
-        self.0.solve_batch(std::slice::from_ref(problem)).pop().expect("one result per problem")
+        self.0.solve_one(problem)
     }
     fn pressure_field(&mut self, slot: usize) -> Option<Vec<f64>> {
         self.0.pressure_field(slot)

@@ -111,7 +111,7 @@ pub fn backend_label(study: &Study) -> String {
         FilmModel::Finite => match study.film.solver {
             SolverKind::Sor => "cpu-sor".into(),
             SolverKind::Lu => "cpu-lu".into(),
-            SolverKind::Gpu => match crate::gpu::auto() {
+            SolverKind::Gpu => match crate::backend::gpu::auto() {
                 Ok(a) => format!("gpu {}", a.name),
                 Err(_) => "gpu".into(),
             },
