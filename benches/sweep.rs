@@ -37,7 +37,10 @@ fn sweep(c: &mut Criterion) {
         b.iter(|| {
             let mut be = make_backend(SolverKind::Sor, SolverParams::default()).unwrap();
             let mut ok = 0;
-            run_lockstep(&s, &cs, be.as_mut(), 256, &mut |_, o| ok += o.result.is_ok() as usize);
+            run_lockstep(&s, &cs, be.as_mut(), 256, &mut |_, o| {
+                ok += o.result.is_ok() as usize;
+                true
+            });
             ok
         })
     });
@@ -52,7 +55,10 @@ fn sweep(c: &mut Criterion) {
             g.bench_function("gpu_lockstep", |b| {
                 b.iter(|| {
                     let mut ok = 0;
-                    let info = run_lockstep(&s, &cs, be.as_mut(), 256, &mut |_, o| ok += o.result.is_ok() as usize);
+                    let info = run_lockstep(&s, &cs, be.as_mut(), 256, &mut |_, o| {
+                ok += o.result.is_ok() as usize;
+                true
+            });
                     eprintln!("gpu lockstep: {} batches, mean {:.1} grids per batch", info.batches, info.mean_batch());
                     ok
                 })

@@ -122,6 +122,7 @@ impl Default for FlexSettings {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RotorSection {
+    /// The shaft of a thesis machine (default: the compressor's, J1/J2 Table II).
     #[serde(default)]
     pub preset: RotorPreset,
     /// A full shaft description replacing the preset's.
@@ -134,12 +135,14 @@ pub struct RotorSection {
     /// geometry for both bearings).
     #[serde(default)]
     pub lower_bearing: Option<Bearing>,
+    /// Diametral moment of inertia of the crank about the crank node, kg·m².
     #[serde(default = "d_icd")]
     pub crank_diametral_inertia_kg_m2: f64,
     /// Multiplies the Young's and shear moduli of every section (1: as given). For
     /// stiffness studies: ×1e3 makes the shaft practically rigid.
     #[serde(default = "d_one")]
     pub youngs_modulus_scale: f64,
+    /// HHT-α parameter, −1/3 ≤ α ≤ 0 (default −0.1: spectral radius 0.82 at high frequency).
     #[serde(default = "d_alpha")]
     pub hht_alpha: f64,
 }
@@ -214,6 +217,7 @@ impl RotorSection {
         s
     }
 
+    /// The integrator settings of case III.
     pub fn settings(&self) -> FlexSettings {
         FlexSettings { crank_diametral_inertia_kg_m2: self.crank_diametral_inertia_kg_m2, hht_alpha: self.hht_alpha }
     }
@@ -274,6 +278,7 @@ pub fn pin_load(m: &SliderCrank, y_a_m: f64, vy_a_m_s: f64, a_kin: [f64; 2], gas
 /// Film solves for the bearings of the rotor: `bearing` indexes the rotor's bearing
 /// nodes (0 = upper, 1 = lower).
 pub trait BearingFilms {
+    /// The film of bearing `bearing` at mechanism angle `crank_deg` (degrees) and state `state`.
     fn solve(&mut self, bearing: usize, crank_deg: f64, state: &JournalState) -> Result<FilmResult, FilmError>;
 }
 
@@ -290,7 +295,9 @@ pub struct FlexibleResult {
     pub bearings: Vec<CycleResult>,
     /// Crank-node (x_C, y_C, β, Γ) at each step of the final cycle (m, m, rad, rad).
     pub crank_node: Vec<[f64; 4]>,
+    /// Cycles run to reach the periodic orbit.
     pub cycles: usize,
+    /// Film solves over all cycles and both bearings.
     pub film_solves: usize,
 }
 

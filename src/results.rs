@@ -16,10 +16,20 @@ use thiserror::Error;
 pub enum ResultsError {
     /// A file or directory could not be read or written.
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
     /// Polars could not read or write a Parquet file.
     #[error("{path}: {source}")]
-    Polars { path: PathBuf, source: PolarsError },
+    Polars {
+        /// The file.
+        path: PathBuf,
+        /// Polars' error.
+        source: PolarsError,
+    },
     /// Rows or frames that do not fit together (types, columns, query).
     #[error("table: {0}")]
     Shape(String),

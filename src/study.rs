@@ -43,17 +43,41 @@ use thiserror::Error;
 pub enum StudyError {
     /// The file is not a valid study (TOML syntax, unknown field, inconsistent section).
     #[error("{file}: {message}")]
-    Parse { file: String, message: String },
+    Parse {
+        /// The study file.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
     /// A value out of its allowed range, with the line it is on.
     #[error("{file}:{line}: {field} = {value} is out of range: {allowed}")]
-    Range { file: String, line: usize, field: String, value: String, allowed: String },
+    Range {
+        /// The study file.
+        file: String,
+        /// 1-based line of the field (0: not found).
+        line: usize,
+        /// The field's path, e.g. `bearing.clearance_m`.
+        field: String,
+        /// The value as given.
+        value: String,
+        /// The allowed range.
+        allowed: String,
+    },
     /// The file could not be read.
     #[error("{file}: {0}", file = .1)]
     Io(std::io::Error, String),
     /// A `[sweep]` problem that is not a value range (unknown parameter, bad constraint…).
-    /// Where and which sweep parameter, and what is wrong.
     #[error("{file}:{line}: {field}: {message}")]
-    Sweep { file: String, line: usize, field: String, message: String },
+    Sweep {
+        /// The study file.
+        file: String,
+        /// 1-based line in the `[sweep]` section.
+        line: usize,
+        /// The sweep parameter or key.
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
 }
 
 /// A scalar or a list (each element is one case).

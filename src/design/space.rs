@@ -1,7 +1,7 @@
 //! The design space as written: the `[sweep]` section, its parameters (settings paths and
 //! aliases), their levels, and how one point's values are written into the study tree.
 
-use crate::study::{Sampler, StudyError, SweepSection};
+use crate::study::{Sampler, StudyError};
 use serde::Deserialize;
 
 /// One value of a parameter.
