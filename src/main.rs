@@ -331,11 +331,7 @@ fn print_summary(rows: &[oilfilm::results::Row]) {
         Some(Value::F64(v)) => format!("{v}"),
         None => String::new(),
     };
-    let f = |r: &oilfilm::results::Row, k: &str| match r.get(k) {
-        Some(Value::F64(v)) => *v,
-        Some(Value::I64(v)) => *v as f64,
-        _ => f64::NAN,
-    };
+    let f = |r: &oilfilm::results::Row, k: &str| r.f64(k);
     println!("{:<28} {:>8} {:>5} {:>10} {:>9} {:>10} {:>9} {:>11} {:>9} {:>7}", "case", "status", "rank", "h_min µm", "at °", "p_max MPa", "at °", "P_f W", "vrms mm/s", "cycles");
     for r in rows {
         if oilfilm::run::Status::of(r) == Some(oilfilm::run::Status::Ok) {

@@ -95,6 +95,15 @@ impl Row {
     pub fn get(&self, name: &str) -> Option<&Value> {
         self.0.iter().find(|(n, _)| n == name).map(|(_, v)| v)
     }
+
+    /// A numeric cell as f64 (integers widened); NaN when absent or text.
+    pub fn f64(&self, name: &str) -> f64 {
+        match self.get(name) {
+            Some(Value::F64(v)) => *v,
+            Some(Value::I64(v)) => *v as f64,
+            _ => f64::NAN,
+        }
+    }
 }
 
 /// A candidate's outcome: the `status` column.

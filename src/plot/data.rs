@@ -88,7 +88,7 @@ pub(super) fn candidates(summary: &DataFrame) -> Result<Vec<Candidate>, PlotErro
         .map(|i| Candidate {
             id: ids[i] as i64,
             label: if labels[i].is_empty() { format!("candidate {}", ids[i] as i64) } else { labels[i].clone() },
-            ok: status[i].is_empty() || status[i] == "ok",
+            ok: status[i].is_empty() || status[i] == crate::results::Status::Ok.as_str(),
             error: errors[i].clone(),
             h_min_um: hmin[i],
             power_saving_w: saving.as_ref().map(|s| s[i]),

@@ -159,15 +159,6 @@ pub fn write_results(study: &Study, outcomes: &[CaseOutcome], out: &Path) -> Res
     Ok(())
 }
 
-/// A numeric cell of a row as f64 (integers widened; absent or text: NaN).
-pub fn f64_of(r: &Row, k: &str) -> f64 {
-    match r.get(k) {
-        Some(Value::F64(v)) => *v,
-        Some(Value::I64(v)) => *v as f64,
-        _ => f64::NAN,
-    }
-}
-
 /// A row's `candidate_id` (-1 when absent).
 pub fn cid(r: &Row) -> i64 {
     match r.get("candidate_id") {
@@ -188,15 +179,15 @@ pub fn add_power_saving(rows: &mut [Row]) {
     let base: Vec<(String, f64, f64, f64)> = rows
         .iter()
         .filter(|r| r.get("layout") == Some(&Value::Str(Layout::Conventional.as_str().into())))
-        .map(|r| (key(r), f64_of(r, "speed_rpm"), f64_of(r, "friction_power_w"), f64_of(r, "h_min_um")))
+        .map(|r| (key(r), r.f64("speed_rpm"), r.f64("friction_power_w"), r.f64("h_min_um")))
         .collect();
     for r in rows.iter_mut() {
-        let speed = f64_of(r, "speed_rpm");
+        let speed = r.f64("speed_rpm");
         let k = key(r);
         let (w0, h0) = base.iter().find(|b| b.0 == k && b.1 == speed).map(|b| (b.2, b.3)).unwrap_or((f64::NAN, f64::NAN));
-        let w = f64_of(r, "friction_power_w");
-        let wi = f64_of(r, "injection_power_w");
-        let h = f64_of(r, "h_min_um");
+        let w = r.f64("friction_power_w");
+        let wi = r.f64("injection_power_w");
+        let h = r.f64("h_min_um");
         let saving = w0 - w - wi;
         r.set("power_saving_w", saving);
         r.set("power_saving_pct", 100.0 * saving / w0);
@@ -224,8 +215,8 @@ pub fn derive(study: &Study, rows: &mut Vec<Row>) {
         add_power_saving(rows);
     }
     let ok = |r: &Row| Status::of(r) == Some(Status::Ok);
-    let key = if study.hybrid.is_some() && rows.iter().any(|r| ok(r) && f64_of(r, "power_saving_w").is_finite()) { "power_saving_w" } else { "h_min_um" };
-    let mut order: Vec<(f64, i64, usize)> = rows.iter().enumerate().filter(|(_, r)| ok(r) && f64_of(r, key).is_finite()).map(|(i, r)| (f64_of(r, key), cid(r), i)).collect();
+    let key = if study.hybrid.is_some() && rows.iter().any(|r| ok(r) && r.f64("power_saving_w").is_finite()) { "power_saving_w" } else { "h_min_um" };
+    let mut order: Vec<(f64, i64, usize)> = rows.iter().enumerate().filter(|(_, r)| ok(r) && r.f64(key).is_finite()).map(|(i, r)| (r.f64(key), cid(r), i)).collect();
     order.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
     for (k, (_, _, i)) in order.into_iter().enumerate() {
         rows[i].set("rank", (k + 1) as i64);
