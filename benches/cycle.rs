@@ -1,8 +1,8 @@
 //! Engine, conventional, 3000 rpm, 90×21 grid, to a periodic orbit on one core: wall time
 //! and film solves per cycle for the thesis's Heun scheme and the Newton scheme, in the
 //! same run. Figures go to the README.
-use criterion::{criterion_group, criterion_main, Criterion};
-use oilfilm::cycle::{run_cycle, CycleSettings, Scheme};
+use criterion::{Criterion, criterion_group, criterion_main};
+use oilfilm::cycle::{CycleSettings, Scheme, run_cycle};
 use oilfilm::loads::CylinderPressure;
 use oilfilm::mechanism::SliderCrank;
 use oilfilm::*;
@@ -26,9 +26,7 @@ fn engine(c: &mut Criterion) {
             bench.iter(|| {
                 pool.install(|| {
                     let mut sor = make_backend(SolverKind::Sor, SolverParams::default()).unwrap();
-                    let mut film = |_d: f64, s: &JournalState| {
-                        sor.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap()
-                    };
+                    let mut film = |_d: f64, s: &JournalState| sor.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap();
                     let r = run_cycle(&mech, &p, 3000.0, &mut film, &settings, b.clearance_m).unwrap();
                     solves = (r.film_solves, r.cycles);
                 })

@@ -1,7 +1,7 @@
 //! One 90×21 film solve (SOR warm after a 0.1 % eccentricity change — also with the previous
 //! scalar SOR for a ratio within one run —, SOR cold, LU) and a
 //! batch of 1024 grids with SOR over all cores. Figures go to the README.
-use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
+use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use oilfilm::backend::sor::{sor_solve, sor_solve_reference};
 use oilfilm::reynolds::Stencil;
 use oilfilm::statics::unit_bearing;
@@ -51,9 +51,7 @@ fn single(c: &mut Criterion) {
             })
         });
         let mut lu = make_backend(SolverKind::Lu, prm).unwrap();
-        g1.bench_function(format!("lu_{name}"), |bench| {
-            bench.iter(|| lu.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &g, options: &o, state: s2, p_inj_pa: &[] }]))
-        });
+        g1.bench_function(format!("lu_{name}"), |bench| bench.iter(|| lu.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &g, options: &o, state: s2, p_inj_pa: &[] }])));
     }
     g1.finish();
 }
@@ -70,9 +68,7 @@ fn batch(c: &mut Criterion) {
     grp.bench_function("sor_warm", |bench| {
         bench.iter(|| {
             step += 1;
-            let states: Vec<JournalState> = (0..n)
-                .map(|i| JournalState::at_eccentricity(b.clearance_m, 0.3 + 0.0004 * (i % 1000) as f64 + 1e-4 * (step % 2) as f64, 1.0, 314.0))
-                .collect();
+            let states: Vec<JournalState> = (0..n).map(|i| JournalState::at_eccentricity(b.clearance_m, 0.3 + 0.0004 * (i % 1000) as f64 + 1e-4 * (step % 2) as f64, 1.0, 314.0)).collect();
             let batch: Vec<FilmProblem> = states.iter().enumerate().map(|(i, s)| FilmProblem { slot: i, bearing: &b, grid: &g, options: &o, state: *s, p_inj_pa: &[] }).collect();
             sor.solve_batch(&batch)
         })

@@ -2,9 +2,9 @@
 //! orbit on one core: case II (rigid crank, one film) and case III (flexible crankshaft,
 //! 20 elements, two films) in the same run; wall time and film solves. Figures go to the
 //! README.
-use criterion::{criterion_group, criterion_main, Criterion};
-use oilfilm::cycle::{run_cycle, CycleSettings};
-use oilfilm::flexible::{run_flexible_cycle, FlexSettings};
+use criterion::{Criterion, criterion_group, criterion_main};
+use oilfilm::cycle::{CycleSettings, run_cycle};
+use oilfilm::flexible::{FlexSettings, run_flexible_cycle};
 use oilfilm::loads::CylinderPressure;
 use oilfilm::mechanism::{Drive, SliderCrank};
 use oilfilm::rotor::Rotor;
@@ -30,9 +30,7 @@ fn compressor(c: &mut Criterion) {
         bench.iter(|| {
             pool.install(|| {
                 let mut sor = make_backend(SolverKind::Sor, SolverParams::default()).unwrap();
-                let mut film = |_d: f64, s: &JournalState| {
-                    sor.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap()
-                };
+                let mut film = |_d: f64, s: &JournalState| sor.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap();
                 let r = run_cycle(&mech, &p, 2980.0, &mut film, &settings, b.clearance_m).unwrap();
                 solves = (r.film_solves, r.cycles);
             })
@@ -43,9 +41,8 @@ fn compressor(c: &mut Criterion) {
         bench.iter(|| {
             pool.install(|| {
                 let mut sor = make_backend(SolverKind::Sor, SolverParams::default()).unwrap();
-                let mut film = |i: usize, _d: f64, s: &JournalState| {
-                    sor.solve_batch(&[FilmProblem { slot: i, bearing: &bearings[i], grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap()
-                };
+                let mut film =
+                    |i: usize, _d: f64, s: &JournalState| sor.solve_batch(&[FilmProblem { slot: i, bearing: &bearings[i], grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap();
                 let r = run_flexible_cycle(&mech, &p, 2980.0, &rotor, &bearings, &mut film, &settings, &FlexSettings::default()).unwrap();
                 solves = (r.film_solves, r.cycles);
             })

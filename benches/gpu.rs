@@ -9,8 +9,8 @@
 //! `OILFILM_BENCH_ONESHOT=1` skips criterion and prints one timed cold and warm batch per
 //! size and backend (for large batches on slow adapters).
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use oilfilm::backend::{make_backend, FilmBackend, FilmProblem, SolverKind, SolverParams};
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use oilfilm::backend::{FilmBackend, FilmProblem, SolverKind, SolverParams, make_backend};
 use oilfilm::statics::unit_bearing;
 use oilfilm::{Bearing, Cavitation, FilmOptions, Grid, GridSpec, JournalState};
 use std::time::{Duration, Instant};
@@ -38,9 +38,8 @@ fn bench(c: &mut Criterion) {
     if let Ok(a) = oilfilm::backend::gpu::auto() {
         eprintln!("GPU adapter: {a}");
     }
-    let sizes: Vec<usize> = env_list("OILFILM_BENCH_SIZES")
-        .map(|v| v.iter().filter_map(|s| s.parse().ok()).collect())
-        .unwrap_or_else(|| if software { vec![1, 64, 1024] } else { vec![1, 64, 1024, 4096] });
+    let sizes: Vec<usize> =
+        env_list("OILFILM_BENCH_SIZES").map(|v| v.iter().filter_map(|s| s.parse().ok()).collect()).unwrap_or_else(|| if software { vec![1, 64, 1024] } else { vec![1, 64, 1024, 4096] });
     let backends = env_list("OILFILM_BENCH_BACKENDS").unwrap_or_else(|| vec!["gpu".into(), "sor".into()]);
 
     let oneshot = std::env::var("OILFILM_BENCH_ONESHOT").is_ok_and(|v| v == "1");
@@ -59,10 +58,7 @@ fn bench(c: &mut Criterion) {
             let base = states(&bearing, n, 0.0);
             let moved = states(&bearing, n, 0.005);
             let mk = |s: &[JournalState]| -> Vec<FilmProblem<'_>> {
-                s.iter()
-                    .enumerate()
-                    .map(|(i, &state)| FilmProblem { slot: i, bearing: &bearing, grid: &grid, options: &opts, state, p_inj_pa: &[] })
-                    .collect()
+                s.iter().enumerate().map(|(i, &state)| FilmProblem { slot: i, bearing: &bearing, grid: &grid, options: &opts, state, p_inj_pa: &[] }).collect()
             };
             let (pa, pb) = (mk(&base), mk(&moved));
             if oneshot {

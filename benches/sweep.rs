@@ -4,11 +4,11 @@
 //! (rayon across the batch's grids), and in lockstep on the GPU backend when an adapter
 //! exists (a hardware adapter; see below for software ones). Reported as candidates per
 //! minute in the README.
-use criterion::{criterion_group, criterion_main, Criterion};
-use oilfilm::backend::{make_backend, SolverKind, SolverParams};
-use oilfilm::run::{cases, run_case};
-use oilfilm::run::lockstep::run_lockstep;
+use criterion::{Criterion, criterion_group, criterion_main};
+use oilfilm::backend::{SolverKind, SolverParams, make_backend};
 use oilfilm::run::Plan as Study;
+use oilfilm::run::lockstep::run_lockstep;
+use oilfilm::run::{cases, run_case};
 use rayon::prelude::*;
 use std::time::Duration;
 
@@ -56,9 +56,9 @@ fn sweep(c: &mut Criterion) {
                 b.iter(|| {
                     let mut ok = 0;
                     let info = run_lockstep(&s, &cs, be.as_mut(), 256, &mut |_, o| {
-                ok += o.result.is_ok() as usize;
-                true
-            });
+                        ok += o.result.is_ok() as usize;
+                        true
+                    });
                     eprintln!("gpu lockstep: {} batches, mean {:.1} grids per batch", info.batches, info.mean_batch());
                     ok
                 })

@@ -41,15 +41,7 @@ pub enum GeometryError {
 }
 
 fn check(field: &str, value: f64, ok: bool, allowed: &str) -> Result<(), GeometryError> {
-    if ok && value.is_finite() {
-        Ok(())
-    } else {
-        Err(GeometryError::OutOfRange {
-            field: field.to_string(),
-            value,
-            allowed: allowed.to_string(),
-        })
-    }
+    if ok && value.is_finite() { Ok(()) } else { Err(GeometryError::OutOfRange { field: field.to_string(), value, allowed: allowed.to_string() }) }
 }
 
 /// A radial injection orifice (thesis Fig. 4.1, 4.3). Position is fixed in the bearing.
@@ -110,36 +102,16 @@ impl Bearing {
     pub fn validate(&self) -> Result<(), GeometryError> {
         check("radius_m", self.radius_m, self.radius_m > 0.0 && self.radius_m < 10.0, "0 < radius_m < 10")?;
         check("width_m", self.width_m, self.width_m > 0.0 && self.width_m < 20.0, "0 < width_m < 20")?;
-        check(
-            "clearance_m",
-            self.clearance_m,
-            self.clearance_m > 0.0 && self.clearance_m < 0.05 * self.radius_m,
-            "0 < clearance_m < 0.05·radius_m",
-        )?;
-        check(
-            "viscosity_pa_s",
-            self.viscosity_pa_s,
-            self.viscosity_pa_s > 0.0 && self.viscosity_pa_s < 100.0,
-            "0 < viscosity_pa_s < 100",
-        )?;
+        check("clearance_m", self.clearance_m, self.clearance_m > 0.0 && self.clearance_m < 0.05 * self.radius_m, "0 < clearance_m < 0.05·radius_m")?;
+        check("viscosity_pa_s", self.viscosity_pa_s, self.viscosity_pa_s > 0.0 && self.viscosity_pa_s < 100.0, "0 < viscosity_pa_s < 100")?;
         for (i, o) in self.orifices.iter().enumerate() {
             let f = |n: &str| format!("orifices[{i}].{n}");
             check(&f("angle_deg"), o.angle_deg, o.angle_deg >= 0.0 && o.angle_deg < 360.0, "0 ≤ angle_deg < 360")?;
             check(&f("diameter_m"), o.diameter_m, o.diameter_m > 0.0 && o.diameter_m < self.width_m, "0 < diameter_m < width_m")?;
             check(&f("length_m"), o.length_m, o.length_m > 0.0 && o.length_m < 1.0, "0 < length_m < 1")?;
             let a = 0.5 * o.diameter_m;
-            check(
-                &f("z_m"),
-                o.z_m,
-                o.z_m - a > 0.0 && o.z_m + a < self.width_m,
-                &format!("{:.4} < z_m < {:.4} (orifice inside the width)", a, self.width_m - a),
-            )?;
-            check(
-                &f("diameter_m"),
-                o.diameter_m,
-                o.diameter_m < std::f64::consts::PI * self.radius_m,
-                "diameter_m < π·radius_m",
-            )?;
+            check(&f("z_m"), o.z_m, o.z_m - a > 0.0 && o.z_m + a < self.width_m, &format!("{:.4} < z_m < {:.4} (orifice inside the width)", a, self.width_m - a))?;
+            check(&f("diameter_m"), o.diameter_m, o.diameter_m < std::f64::consts::PI * self.radius_m, "diameter_m < π·radius_m")?;
         }
         for i in 0..self.orifices.len() {
             for j in i + 1..self.orifices.len() {
@@ -184,13 +156,7 @@ pub struct JournalState {
 impl JournalState {
     /// A journal at eccentricity ratio `eps` whose line of centres points at `psi_rad`.
     pub fn at_eccentricity(clearance_m: f64, eps: f64, psi_rad: f64, omega_rad_s: f64) -> Self {
-        JournalState {
-            x_m: eps * clearance_m * psi_rad.cos(),
-            y_m: eps * clearance_m * psi_rad.sin(),
-            vx_m_s: 0.0,
-            vy_m_s: 0.0,
-            omega_rad_s,
-        }
+        JournalState { x_m: eps * clearance_m * psi_rad.cos(), y_m: eps * clearance_m * psi_rad.sin(), vx_m_s: 0.0, vy_m_s: 0.0, omega_rad_s }
     }
     /// Eccentricity `e = √(x² + y²)`, m.
     pub fn eccentricity_m(&self) -> f64 {

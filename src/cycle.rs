@@ -222,19 +222,9 @@ impl<F: FnMut(f64, &JournalState) -> Result<FilmResult, FilmError>> FilmForce fo
 }
 
 /// Runs the coupled cycle (case II, prescribed speed) to a periodic orbit.
-pub fn run_cycle(
-    mech: &SliderCrank,
-    pressure: &CylinderPressure,
-    speed_rpm: f64,
-    film: &mut dyn FilmForce,
-    settings: &CycleSettings,
-    clearance_m: f64,
-) -> Result<CycleResult, CycleError> {
+pub fn run_cycle(mech: &SliderCrank, pressure: &CylinderPressure, speed_rpm: f64, film: &mut dyn FilmForce, settings: &CycleSettings, clearance_m: f64) -> Result<CycleResult, CycleError> {
     if settings.steps_per_cycle < 36 || settings.max_cycles < 2 || !(speed_rpm > 0.0) {
-        return Err(CycleError::Settings(format!(
-            "steps_per_cycle = {} (≥ 36), max_cycles = {} (≥ 2), speed_rpm = {speed_rpm} (> 0)",
-            settings.steps_per_cycle, settings.max_cycles
-        )));
+        return Err(CycleError::Settings(format!("steps_per_cycle = {} (≥ 36), max_cycles = {} (≥ 2), speed_rpm = {speed_rpm} (> 0)", settings.steps_per_cycle, settings.max_cycles)));
     }
     let omega0 = speed_rpm / 60.0 * 2.0 * PI;
     let cycle_deg = pressure.cycle_deg();
@@ -365,9 +355,7 @@ fn newton_step(
     v_out: &mut [f64; 2],
 ) -> Result<([f64; 2], FilmResult, f64), CycleError> {
     let vel = |x: &[f64; 2]| [2.0 / dt * (x[0] - q[0]) - v[0], 2.0 / dt * (x[1] - q[1]) - v[1]];
-    let acc_nm = |x: &[f64; 2]| {
-        [4.0 / (dt * dt) * (x[0] - q[0] - dt * v[0]) - a[0], 4.0 / (dt * dt) * (x[1] - q[1] - dt * v[1]) - a[1]]
-    };
+    let acc_nm = |x: &[f64; 2]| [4.0 / (dt * dt) * (x[0] - q[0] - dt * v[0]) - a[0], 4.0 / (dt * dt) * (x[1] - q[1] - dt * v[1]) - a[1]];
     // Predictor: constant acceleration, pulled back inside the clearance.
     let mut x = [q[0] + dt * v[0] + 0.5 * dt * dt * a[0], q[1] + dt * v[1] + 0.5 * dt * dt * a[1]];
     let r = x[0].hypot(x[1]);

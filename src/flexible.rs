@@ -54,7 +54,7 @@ use crate::film::FilmResult;
 use crate::loads::CylinderPressure;
 use crate::mechanism::SliderCrank;
 use crate::reynolds::FilmError;
-use crate::rotor::{dof_index, Dof, Rotor, RotorError, RotorSpec};
+use crate::rotor::{Dof, Rotor, RotorError, RotorSpec, dof_index};
 use nalgebra::{DMatrix, DVector};
 use serde::Deserialize;
 use std::f64::consts::PI;
@@ -196,9 +196,7 @@ impl RotorSection {
             return match e {
                 RotorError::OutOfRange { field, value, range } => bad(&format!("spec.{field}"), value.to_string(), range),
                 RotorError::CountOutOfRange { field, count, range } => bad(&format!("spec.{field}"), count.to_string(), range),
-                RotorError::NotOnNode { field, position_m, nearest_m } => {
-                    bad(&format!("spec.{field}"), position_m.to_string(), &format!("at a node (nearest node at {nearest_m} m)"))
-                }
+                RotorError::NotOnNode { field, position_m, nearest_m } => bad(&format!("spec.{field}"), position_m.to_string(), &format!("at a node (nearest node at {nearest_m} m)")),
                 other => bad("spec", "-".into(), &other.to_string()),
             };
         }
@@ -421,10 +419,7 @@ pub fn run_flexible_cycle(
     flex: &FlexSettings,
 ) -> Result<FlexibleResult, CycleError> {
     if settings.steps_per_cycle < 36 || settings.max_cycles < 2 || !(speed_rpm > 0.0) {
-        return Err(CycleError::Settings(format!(
-            "steps_per_cycle = {} (≥ 36), max_cycles = {} (≥ 2), speed_rpm = {speed_rpm} (> 0)",
-            settings.steps_per_cycle, settings.max_cycles
-        )));
+        return Err(CycleError::Settings(format!("steps_per_cycle = {} (≥ 36), max_cycles = {} (≥ 2), speed_rpm = {speed_rpm} (> 0)", settings.steps_per_cycle, settings.max_cycles)));
     }
     if bearings.len() != rotor.bearing_nodes().len() || bearings.is_empty() {
         return Err(CycleError::Settings(format!("{} film bearings for {} rotor bearing nodes", bearings.len(), rotor.bearing_nodes().len())));
@@ -581,18 +576,9 @@ pub fn run_flexible_cycle(
             crank_trace.push([q[crank[0]], q[crank[1]], q[crank[2]], q[crank[3]]]);
         }
         if prev.len() == orbit.len() {
-            change = orbit
-                .iter()
-                .zip(&prev)
-                .zip(bearings)
-                .map(|((o, p), b)| o.iter().zip(p).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f64::max) / b.clearance_m)
-                .fold(0.0, f64::max);
+            change = orbit.iter().zip(&prev).zip(bearings).map(|((o, p), b)| o.iter().zip(p).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f64::max) / b.clearance_m).fold(0.0, f64::max);
             if change < settings.periodic_tol {
-                let results = samples
-                    .into_iter()
-                    .zip(bearings)
-                    .map(|(s, b)| CycleResult { samples: s, cycles: cycle, film_solves: solves, clearance_m: b.clearance_m })
-                    .collect();
+                let results = samples.into_iter().zip(bearings).map(|(s, b)| CycleResult { samples: s, cycles: cycle, film_solves: solves, clearance_m: b.clearance_m }).collect();
                 return Ok(FlexibleResult { bearings: results, crank_node: crank_trace, cycles: cycle, film_solves: solves });
             }
         }

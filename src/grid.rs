@@ -17,7 +17,7 @@
 //! ≈ 2.4 % above the 360 × 81 value (1.0 % at 90 × 41). Use n_z = 41 for hybrid studies
 //! that need 1 %. (Point sampling of ⊙ was tried: it converges from below and slower.)
 
-use crate::bearing::{wrap_pi, Bearing};
+use crate::bearing::{Bearing, wrap_pi};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use thiserror::Error;
@@ -118,7 +118,13 @@ fn graded_nodes(n: usize, span: f64, periodic: bool, zones: &[(f64, f64)], refin
             // the spacing grades smoothly (keeps the non-uniform central differences accurate).
             let core = 1.2 * a;
             let taper = 2.0 * a;
-            let v = if d <= core { 1.0 } else if d < core + taper { 0.5 * (1.0 + (PI * (d - core) / taper).cos()) } else { 0.0 };
+            let v = if d <= core {
+                1.0
+            } else if d < core + taper {
+                0.5 * (1.0 + (PI * (d - core) / taper).cos())
+            } else {
+                0.0
+            };
             b = b.max(v);
         }
         b
@@ -164,8 +170,7 @@ impl Grid {
         spec.validate()?;
         let r = bearing.radius_m;
         let l = bearing.width_m;
-        let th_zones: Vec<(f64, f64)> =
-            bearing.orifices.iter().map(|o| (o.angle_deg.to_radians(), 0.5 * o.diameter_m / r)).collect();
+        let th_zones: Vec<(f64, f64)> = bearing.orifices.iter().map(|o| (o.angle_deg.to_radians(), 0.5 * o.diameter_m / r)).collect();
         let z_zones: Vec<(f64, f64)> = bearing.orifices.iter().map(|o| (o.z_m, 0.5 * o.diameter_m)).collect();
         let dmin = bearing.orifices.iter().map(|o| o.diameter_m).fold(f64::INFINITY, f64::min);
         // Six nodes across the smallest orifice at the default 90 × 21 grid, proportionally
@@ -264,9 +269,7 @@ impl Grid {
     /// Nodes of the orifice's centre neighbourhood: the node nearest the orifice centre
     /// (used for the film pressure P_jb seen by an injector, thesis §4.2.1).
     pub fn nearest_node(&self, theta_rad: f64, z_m: f64) -> usize {
-        let j = (0..self.n_theta())
-            .min_by(|&a, &b| wrap_pi(self.theta[a] - theta_rad).abs().total_cmp(&wrap_pi(self.theta[b] - theta_rad).abs()))
-            .unwrap_or(0);
+        let j = (0..self.n_theta()).min_by(|&a, &b| wrap_pi(self.theta[a] - theta_rad).abs().total_cmp(&wrap_pi(self.theta[b] - theta_rad).abs())).unwrap_or(0);
         let k = (0..self.n_z()).min_by(|&a, &b| (self.z[a] - z_m).abs().total_cmp(&(self.z[b] - z_m).abs())).unwrap_or(0);
         k * self.n_theta() + j
     }

@@ -292,11 +292,7 @@ pub fn in_window(x: f64, a: f64, b: f64, period: f64) -> bool {
     let a_r = a.rem_euclid(period);
     let b_r = if (b - period).abs() < EPS { period } else { b.rem_euclid(period) };
     let hit = |x: f64| {
-        if a_r <= b_r {
-            x >= a_r - EPS && x <= b_r + EPS
-        } else {
-            x >= a_r - EPS || x <= b_r + EPS
-        }
+        if a_r <= b_r { x >= a_r - EPS && x <= b_r + EPS } else { x >= a_r - EPS || x <= b_r + EPS }
     };
     // A bound at exactly the period end also matches x = 0 (same angle).
     hit(x) || (x < EPS && hit(period))
@@ -307,11 +303,7 @@ fn check_p(field: &'static str, v: f64) -> Result<(), RuleError> {
 }
 
 fn check_angle(field: &'static str, v: f64, max: f64) -> Result<(), RuleError> {
-    if v.is_finite() && (0.0..=max).contains(&v) {
-        Ok(())
-    } else {
-        Err(RuleError::AngleOutOfRange { field, value: v, max })
-    }
+    if v.is_finite() && (0.0..=max).contains(&v) { Ok(()) } else { Err(RuleError::AngleOutOfRange { field, value: v, max }) }
 }
 
 impl InjectionRule {
@@ -359,23 +351,13 @@ impl InjectionRule {
             return Ok(self.clone());
         };
         let name = *name;
-        let need = |v: Option<f64>, field: &'static str| {
-            v.ok_or(RuleError::MissingPressure { name: name.as_str(), field })
-        };
-        let crank = |hi: f64, lo: f64, a: f64, b: f64| InjectionRule::CrankWindow {
-            p_high_mpa: hi,
-            p_low_mpa: lo,
-            windows_deg: vec![[a, b]],
-        };
+        let need = |v: Option<f64>, field: &'static str| v.ok_or(RuleError::MissingPressure { name: name.as_str(), field });
+        let crank = |hi: f64, lo: f64, a: f64, b: f64| InjectionRule::CrankWindow { p_high_mpa: hi, p_low_mpa: lo, windows_deg: vec![[a, b]] };
         Ok(match name {
             PresetName::R1 => crank(need(*p_high_mpa, "p_high_mpa")?, need(*p_low_mpa, "p_low_mpa")?, 320.0, 420.0),
             PresetName::R2 => crank(need(*p_high_mpa, "p_high_mpa")?, p_low_mpa.unwrap_or(0.0), 270.0, 540.0),
             PresetName::R3 => crank(need(*p_high_mpa, "p_high_mpa")?, p_low_mpa.unwrap_or(0.0), 540.0, 720.0),
-            PresetName::R4 => InjectionRule::AttitudeWindow {
-                p_high_mpa: need(*p_high_mpa, "p_high_mpa")?,
-                p_low_mpa: p_low_mpa.unwrap_or(0.0),
-                window_deg: [180.0, 270.0],
-            },
+            PresetName::R4 => InjectionRule::AttitudeWindow { p_high_mpa: need(*p_high_mpa, "p_high_mpa")?, p_low_mpa: p_low_mpa.unwrap_or(0.0), window_deg: [180.0, 270.0] },
             PresetName::Hrc => crank(need(*p_high_mpa, "p_high_mpa")?, need(*p_low_mpa, "p_low_mpa")?, 140.0, 190.0),
             _ => {
                 let (hi, lo) = name.table_pressures_mpa().expect("HRC rows have table pressures");
@@ -462,7 +444,11 @@ impl InjectionRule {
                 if hit { (*p_high_mpa, true) } else { (*p_low_mpa, false) }
             }
             InjectionRule::AttitudeWindow { p_high_mpa, p_low_mpa, window_deg: [a, b] } => {
-                if in_window(input.attitude_deg, *a, *b, 360.0) { (*p_high_mpa, true) } else { (*p_low_mpa, false) }
+                if in_window(input.attitude_deg, *a, *b, 360.0) {
+                    (*p_high_mpa, true)
+                } else {
+                    (*p_low_mpa, false)
+                }
             }
             InjectionRule::Table { crank_deg, p_mpa } => {
                 let p = table_periodic(crank_deg, p_mpa, input.crank_deg, input.cycle_deg);
@@ -496,8 +482,7 @@ impl InjectionRule {
         MPA * match r {
             InjectionRule::None => 0.0,
             InjectionRule::Constant { p_mpa } => p_mpa,
-            InjectionRule::CrankWindow { p_high_mpa, p_low_mpa, .. }
-            | InjectionRule::AttitudeWindow { p_high_mpa, p_low_mpa, .. } => p_high_mpa.max(p_low_mpa),
+            InjectionRule::CrankWindow { p_high_mpa, p_low_mpa, .. } | InjectionRule::AttitudeWindow { p_high_mpa, p_low_mpa, .. } => p_high_mpa.max(p_low_mpa),
             InjectionRule::Table { p_mpa, .. } => p_mpa.iter().cloned().fold(0.0, f64::max),
             InjectionRule::Preset { .. } => 0.0,
         }
@@ -513,11 +498,7 @@ impl InjectionRule {
     /// produced with a 0/200 V drive; this is our reading.
     pub fn injector_drive(&self, input: &RuleInput) -> InjectorDrive {
         let p = self.pressure_pa(input);
-        if p > 0.0 {
-            InjectorDrive { open: true, p_supply_pa: p }
-        } else {
-            InjectorDrive { open: false, p_supply_pa: self.max_pressure_pa() }
-        }
+        if p > 0.0 { InjectorDrive { open: true, p_supply_pa: p } } else { InjectorDrive { open: false, p_supply_pa: self.max_pressure_pa() } }
     }
 }
 

@@ -14,33 +14,33 @@
 // solver backends (LU, SOR, GPU) → closed forms and static points; the machine (mechanism,
 // loads, injection rules, injectors, rotor) → the coupled cycle (case II) and the flexible
 // crankshaft (case III).
+pub mod backend;
 pub mod bearing;
 pub mod cavitation;
-pub mod expr;
-pub mod grid;
-pub mod reynolds;
-pub mod film;
-pub mod backend;
 pub mod closed_form;
-pub mod statics;
-pub mod mechanism;
-pub mod loads;
+pub mod cycle;
+pub mod expr;
+pub mod film;
+pub mod flexible;
+pub mod grid;
 pub mod injection;
 pub mod injector;
+pub mod loads;
+pub mod mechanism;
+pub mod reynolds;
 pub mod rotor;
-pub mod cycle;
-pub mod flexible;
+pub mod statics;
 
 // Data: study files, design spaces, result tables, figures.
-pub mod study;
-pub mod results;
 pub mod design;
 pub mod plot;
+pub mod results;
+pub mod study;
 
 // The application layer: plans, cases, lockstep, sweeps (see ARCHITECTURE.md).
 pub mod run;
 
-pub use backend::{make_backend, FilmBackend, FilmProblem, SolverKind, SolverParams};
+pub use backend::{FilmBackend, FilmProblem, SolverKind, SolverParams, make_backend};
 pub use bearing::{Bearing, JournalState, Orifice};
 pub use cavitation::Cavitation;
 pub use film::FilmResult;

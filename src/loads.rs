@@ -9,7 +9,7 @@
 //!
 //! All pressures are absolute (Pa); the mechanism subtracts its `crankcase_pressure_pa`.
 
-use crate::mechanism::{Drive, SliderCrank, TorqueSpeedCurve, G0_M_S2};
+use crate::mechanism::{Drive, G0_M_S2, SliderCrank, TorqueSpeedCurve};
 use serde::Deserialize;
 use std::f64::consts::PI;
 use std::path::Path;
@@ -101,12 +101,7 @@ impl CompressorCycle {
     /// Check the parameters.
     pub fn validate(&self) -> Result<(), LoadsError> {
         check("suction_pressure_pa", self.suction_pressure_pa, self.suction_pressure_pa > 0.0, "> 0")?;
-        check(
-            "discharge_pressure_pa",
-            self.discharge_pressure_pa,
-            self.discharge_pressure_pa >= self.suction_pressure_pa,
-            ">= suction_pressure_pa",
-        )?;
+        check("discharge_pressure_pa", self.discharge_pressure_pa, self.discharge_pressure_pa >= self.suction_pressure_pa, ">= suction_pressure_pa")?;
         check("compression_exponent", self.compression_exponent, (1.0..=2.0).contains(&self.compression_exponent), "1 ..= 2")?;
         check("reexpansion_exponent", self.reexpansion_exponent, (1.0..=2.0).contains(&self.reexpansion_exponent), "1 ..= 2")?;
         check("clearance_ratio", self.clearance_ratio, self.clearance_ratio > 0.0 && self.clearance_ratio < 1.0, "0 < r < 1")
@@ -218,12 +213,7 @@ impl EngineCycle {
             self.exhaust_valve_open_deg >= self.combustion_start_deg + self.combustion_duration_deg && self.exhaust_valve_open_deg < 720.0,
             "combustion end ..< 720",
         )?;
-        check(
-            "blowdown_deg",
-            self.blowdown_deg,
-            self.blowdown_deg > 0.0 && self.exhaust_valve_open_deg + self.blowdown_deg <= 720.0,
-            "> 0 with EVO + blowdown <= 720",
-        )
+        check("blowdown_deg", self.blowdown_deg, self.blowdown_deg > 0.0 && self.exhaust_valve_open_deg + self.blowdown_deg <= 720.0, "> 0 with EVO + blowdown <= 720")
     }
 
     /// Wiebe mass fraction burned at cycle angle φ (deg).
@@ -299,9 +289,7 @@ impl PressureTable {
         }
         for (i, q) in p.iter().enumerate() {
             if !(q[0].is_finite() && q[1].is_finite()) || q[0] < 0.0 || q[0] >= self.cycle_deg || q[1] < 0.0 {
-                return Err(LoadsError::InvalidTable {
-                    reason: format!("point {i} = {q:?}: need 0 <= angle < cycle_deg and pressure >= 0"),
-                });
+                return Err(LoadsError::InvalidTable { reason: format!("point {i} = {q:?}: need 0 <= angle < cycle_deg and pressure >= 0") });
             }
             if i > 0 && q[0] <= p[i - 1][0] {
                 return Err(LoadsError::InvalidTable { reason: format!("angles must increase strictly at point {i}") });

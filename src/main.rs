@@ -1,9 +1,9 @@
 //! oilfilm command line.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use oilfilm::statics::{static_point, unit_bearing};
-use oilfilm::{make_backend, Cavitation, CircumferentialBoundary, FilmOptions, GridSpec, Orifice, SolverKind, SolverParams};
+use oilfilm::{Cavitation, CircumferentialBoundary, FilmOptions, GridSpec, Orifice, SolverKind, SolverParams, make_backend};
 
 #[derive(Parser)]
 #[command(name = "oilfilm", version, about = "Hybrid (actively lubricated) journal bearings of reciprocating machines")]
@@ -193,11 +193,8 @@ struct StaticArgs {
 }
 
 fn parse_orifice(s: &str, width_m: f64) -> Result<(Orifice, f64)> {
-    let f: Vec<f64> = s
-        .split(':')
-        .map(|x| x.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .with_context(|| format!("--orifice '{s}': expected angle_deg:z_over_width:diameter_mm:length_mm:p_inj_mpa"))?;
+    let f: Vec<f64> =
+        s.split(':').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().with_context(|| format!("--orifice '{s}': expected angle_deg:z_over_width:diameter_mm:length_mm:p_inj_mpa"))?;
     if f.len() != 5 {
         bail!("--orifice '{s}': expected 5 fields angle_deg:z_over_width:diameter_mm:length_mm:p_inj_mpa, got {}", f.len());
     }
@@ -226,10 +223,7 @@ fn run_static(a: StaticArgs) -> Result<()> {
         bearing.orifices.push(o);
         p_inj.push(p);
     }
-    let options = FilmOptions {
-        cavitation: a.cavitation,
-        boundary: if a.periodic { CircumferentialBoundary::Periodic } else { CircumferentialBoundary::MaxGap },
-    };
+    let options = FilmOptions { cavitation: a.cavitation, boundary: if a.periodic { CircumferentialBoundary::Periodic } else { CircumferentialBoundary::MaxGap } };
     let params = SolverParams { tolerance: a.tolerance, ..Default::default() };
     let solver = match a.backend {
         Some(b) => {
@@ -297,14 +291,27 @@ fn run_study(a: RunArgs) -> Result<()> {
     let cases = oilfilm::run::cases(&study);
     let mine = cases.iter().filter(|c| shard.owns(c.candidate_id)).count();
     let sh = if shard.count > 1 { format!(", shard {shard}: {mine} of them") } else { String::new() };
-    eprintln!("oilfilm run: {} — {} case(s){sh}, film {:?}/{:?}, solver {:?}, {} steps per cycle", study.study.name, cases.len(), study.film.model, study.film.cavitation, study.film.solver, study.integration.steps_per_cycle);
+    eprintln!(
+        "oilfilm run: {} — {} case(s){sh}, film {:?}/{:?}, solver {:?}, {} steps per cycle",
+        study.study.name,
+        cases.len(),
+        study.film.model,
+        study.film.cavitation,
+        study.film.solver,
+        study.integration.steps_per_cycle
+    );
     let t0 = std::time::Instant::now();
     let opts = oilfilm::run::RunOptions { shard, resume: a.resume, flush_s: a.flush_s, ..Default::default() };
     let rep = oilfilm::run::run(&study, &out, &opts)?;
     let Some(m) = &rep.merged else {
         eprintln!(
             "shard {shard}: {} candidate(s) run, {} failed, {} found done, in {:.1} s; parts in {}/parts — `oilfilm merge {}` once every shard is done",
-            rep.ran, rep.failed, rep.skipped, t0.elapsed().as_secs_f64(), out.display(), out.display()
+            rep.ran,
+            rep.failed,
+            rep.skipped,
+            t0.elapsed().as_secs_f64(),
+            out.display(),
+            out.display()
         );
         return Ok(());
     };
@@ -337,7 +344,16 @@ fn print_summary(rows: &[oilfilm::results::Row]) {
         if oilfilm::run::Status::of(r) == Some(oilfilm::run::Status::Ok) {
             println!(
                 "{:<28} {:>8} {:>5} {:>10.3} {:>9.1} {:>10.3} {:>9.1} {:>11.3} {:>9.3} {:>7}",
-                s(r, "label"), oilfilm::run::Status::Ok.as_str(), s(r, "rank"), f(r, "h_min_um"), f(r, "h_min_crank_deg"), f(r, "p_max_mpa"), f(r, "p_max_crank_deg"), f(r, "friction_power_w"), f(r, "vrms_mm_s"), s(r, "cycles")
+                s(r, "label"),
+                oilfilm::run::Status::Ok.as_str(),
+                s(r, "rank"),
+                f(r, "h_min_um"),
+                f(r, "h_min_crank_deg"),
+                f(r, "p_max_mpa"),
+                f(r, "p_max_crank_deg"),
+                f(r, "friction_power_w"),
+                f(r, "vrms_mm_s"),
+                s(r, "cycles")
             );
         } else {
             println!("{:<28} {:>8} {}", s(r, "label"), s(r, "status"), s(r, "error"));
@@ -350,12 +366,14 @@ fn main() {
     let r = match cli.command {
         Command::Static(a) => run_static(a),
         Command::Run(a) => run_study(a),
-        Command::Merge { dir, partial } => oilfilm::run::merge(&dir, partial).map(|m| {
-            if !m.missing.is_empty() {
-                eprintln!("warning: {} candidate(s) missing (--partial)", m.missing.len());
-            }
-            println!("wrote {}/summary.parquet ({} candidates, {} failed)", m.dir.display(), m.candidates, m.failed);
-        }).map_err(Into::into),
+        Command::Merge { dir, partial } => oilfilm::run::merge(&dir, partial)
+            .map(|m| {
+                if !m.missing.is_empty() {
+                    eprintln!("warning: {} candidate(s) missing (--partial)", m.missing.len());
+                }
+                println!("wrote {}/summary.parquet ({} candidates, {} failed)", m.dir.display(), m.candidates, m.failed);
+            })
+            .map_err(Into::into),
         Command::Plot(a) => run_plot(a),
         Command::Report(a) => run_report(a),
         Command::Rank { results, by, ascending, top, filter } => (|| -> Result<()> {
@@ -369,10 +387,12 @@ fn main() {
             println!("{df}");
             Ok(())
         })(),
-        Command::Validate { study } => oilfilm::run::Plan::from_file(&study).map(|s| {
-            let (candidates, baselines, dropped) = oilfilm::run::plan::counts(&s);
-            println!("{}: ok — {} case(s): {candidates} candidates ({dropped} dropped by constraints), {baselines} conventional baseline(s)", study.display(), candidates + baselines);
-        }).map_err(Into::into),
+        Command::Validate { study } => oilfilm::run::Plan::from_file(&study)
+            .map(|s| {
+                let (candidates, baselines, dropped) = oilfilm::run::plan::counts(&s);
+                println!("{}: ok — {} case(s): {candidates} candidates ({dropped} dropped by constraints), {baselines} conventional baseline(s)", study.display(), candidates + baselines);
+            })
+            .map_err(Into::into),
         Command::Plan { study, out } => (|| -> Result<()> {
             let s = oilfilm::run::Plan::from_file(&study)?;
             let out = out.unwrap_or_else(|| std::path::PathBuf::from("out").join(&s.study.name));

@@ -150,9 +150,7 @@ impl TorqueSpeedCurve {
                 return Err(MechError::InvalidCurve { reason: format!("point {i} is not finite: {q:?}") });
             }
             if i > 0 && q[0] <= p[i - 1][0] {
-                return Err(MechError::InvalidCurve {
-                    reason: format!("speeds must increase strictly: point {i} ({} rpm) after {} rpm", q[0], p[i - 1][0]),
-                });
+                return Err(MechError::InvalidCurve { reason: format!("speeds must increase strictly: point {i} ({} rpm) after {} rpm", q[0], p[i - 1][0]) });
             }
         }
         Ok(())
@@ -187,17 +185,7 @@ impl TorqueSpeedCurve {
     /// `crate::loads` the mean drive torque is ≈ 0.20 N·m, which this curve delivers at
     /// ≈ 2985 rpm, close to the thesis' operating speed Ω = 312 rad/s = 2980 rpm (Table 6.1).
     pub fn thesis_compressor_motor() -> Self {
-        Self {
-            points_rpm_n_m: vec![
-                [2500.0, 1.50],
-                [2600.0, 1.45],
-                [2700.0, 1.35],
-                [2800.0, 1.18],
-                [2900.0, 0.92],
-                [2950.0, 0.65],
-                [3000.0, 0.0],
-            ],
-        }
+        Self { points_rpm_n_m: vec![[2500.0, 1.50], [2600.0, 1.45], [2700.0, 1.35], [2800.0, 1.18], [2900.0, 0.92], [2950.0, 0.65], [3000.0, 0.0]] }
     }
 }
 
@@ -376,12 +364,7 @@ impl SliderCrank {
         let rc = self.crank_radius_m;
         check_range("crank_radius_m", rc, rc > 0.0, "> 0")?;
         check_range("rod_length_m", self.rod_length_m, self.rod_length_m > rc, "> crank_radius_m (else the mechanism locks)")?;
-        check_range(
-            "rod_cm_from_piston_pin_m",
-            self.rod_cm_from_piston_pin_m,
-            (0.0..=self.rod_length_m).contains(&self.rod_cm_from_piston_pin_m),
-            "0 ..= rod_length_m",
-        )?;
+        check_range("rod_cm_from_piston_pin_m", self.rod_cm_from_piston_pin_m, (0.0..=self.rod_length_m).contains(&self.rod_cm_from_piston_pin_m), "0 ..= rod_length_m")?;
         check_range("rod_mass_kg", self.rod_mass_kg, self.rod_mass_kg >= 0.0, ">= 0")?;
         check_range("rod_inertia_cm_kg_m2", self.rod_inertia_cm_kg_m2, self.rod_inertia_cm_kg_m2 >= 0.0, ">= 0")?;
         check_range("piston_mass_kg", self.piston_mass_kg, self.piston_mass_kg >= 0.0, ">= 0")?;
@@ -461,12 +444,7 @@ impl SliderCrank {
     }
 
     /// Assemble `A`, `c` of Eq. 2.19 (see the module doc for the rows and unknown order).
-    pub fn assemble(
-        &self,
-        case: Case,
-        state: &MechState,
-        loads: &ExternalLoads,
-    ) -> Result<(Mat16, Vec16, Kinematics), MechError> {
+    pub fn assemble(&self, case: Case, state: &MechState, loads: &ExternalLoads) -> Result<(Mat16, Vec16, Kinematics), MechError> {
         check_finite("theta_rad", state.theta_rad)?;
         check_finite("theta_dot_rad_s", state.theta_dot_rad_s)?;
         check_finite("cylinder_pressure_pa", loads.cylinder_pressure_pa)?;
@@ -615,13 +593,7 @@ impl SliderCrank {
     ///
     /// `film_force_xy_n` is the film force on the crank journal (used in case II only);
     /// `cylinder_pressure_pa` is absolute (the crankcase pressure is subtracted).
-    pub fn solve(
-        &self,
-        case: Case,
-        state: &MechState,
-        film_force_xy_n: [f64; 2],
-        cylinder_pressure_pa: f64,
-    ) -> Result<MechSolution, MechError> {
+    pub fn solve(&self, case: Case, state: &MechState, film_force_xy_n: [f64; 2], cylinder_pressure_pa: f64) -> Result<MechSolution, MechError> {
         self.solve_with(case, state, &ExternalLoads { film_force_xy_n, film_torque_n_m: 0.0, cylinder_pressure_pa })
     }
 

@@ -363,11 +363,7 @@ pub fn rank(lf: LazyFrame, by: &str, ascending: bool, filter: Option<&str>, top:
         lf = lf.filter(parse_filter(f)?);
     }
     // Polars orders NaN above every number: map it to null so failed rows go last.
-    let key = if matches!(lf.collect_schema().map_err(|e| ResultsError::Shape(e.to_string()))?.get(by), Some(DataType::Float64 | DataType::Float32)) {
-        col(by).fill_nan(lit(NULL))
-    } else {
-        col(by)
-    };
+    let key = if matches!(lf.collect_schema().map_err(|e| ResultsError::Shape(e.to_string()))?.get(by), Some(DataType::Float64 | DataType::Float32)) { col(by).fill_nan(lit(NULL)) } else { col(by) };
     let mut keys = vec![key];
     let mut desc = vec![!ascending];
     if names.iter().any(|n| n == "candidate_id") && by != "candidate_id" {

@@ -150,24 +150,12 @@ pub struct Stencil {
 impl Stencil {
     /// Assembles the system for one journal state. `p_inj_pa[c]` is the pressure of
     /// injection channel c.
-    pub fn assemble(
-        bearing: &Bearing,
-        grid: &Grid,
-        opts: &FilmOptions,
-        state: &JournalState,
-        p_inj_pa: &[f64],
-    ) -> Result<Stencil, FilmError> {
+    pub fn assemble(bearing: &Bearing, grid: &Grid, opts: &FilmOptions, state: &JournalState, p_inj_pa: &[f64]) -> Result<Stencil, FilmError> {
         let c = bearing.clearance_m;
         let r = bearing.radius_m;
         let mu = bearing.viscosity_pa_s;
         let (nt, nz) = (grid.n_theta(), grid.n_z());
-        for (name, v) in [
-            ("x_m", state.x_m),
-            ("y_m", state.y_m),
-            ("vx_m_s", state.vx_m_s),
-            ("vy_m_s", state.vy_m_s),
-            ("omega_rad_s", state.omega_rad_s),
-        ] {
+        for (name, v) in [("x_m", state.x_m), ("y_m", state.y_m), ("vx_m_s", state.vx_m_s), ("vy_m_s", state.vy_m_s), ("omega_rad_s", state.omega_rad_s)] {
             if !v.is_finite() {
                 return Err(FilmError::NonFinite(format!("journal state {name} = {v}")));
             }
@@ -257,34 +245,10 @@ impl Stencil {
             }
         }
         let c3 = c * c * c;
-        let ocoef: Vec<f64> = grid
-            .orifice_weight_m2
-            .iter()
-            .zip(&grid.orifice_id)
-            .map(|(&w, &id)| if id == u32::MAX { 0.0 } else { 3.0 * r * w / (bearing.orifices[id as usize].length_m * c3) })
-            .collect();
+        let ocoef: Vec<f64> =
+            grid.orifice_weight_m2.iter().zip(&grid.orifice_id).map(|(&w, &id)| if id == u32::MAX { 0.0 } else { 3.0 * r * w / (bearing.orifices[id as usize].length_m * c3) }).collect();
         let p_orifice: Vec<f64> = bearing.orifices.iter().map(|o| p_inj_pa[o.channel]).collect();
-        let mut s = Stencil {
-            nt,
-            nz,
-            ae,
-            aw,
-            east_open,
-            west_open,
-            wth,
-            h3,
-            src,
-            hn,
-            wz,
-            an,
-            as_,
-            ocoef,
-            oid: grid.orifice_id.clone(),
-            p_orifice,
-            cut,
-            b_scale: 0.0,
-            cavitation: opts.cavitation,
-        };
+        let mut s = Stencil { nt, nz, ae, aw, east_open, west_open, wth, h3, src, hn, wz, an, as_, ocoef, oid: grid.orifice_id.clone(), p_orifice, cut, b_scale: 0.0, cavitation: opts.cavitation };
         let mut bmax: f64 = 0.0;
         for k in 1..nz - 1 {
             for j in 0..nt {
@@ -307,11 +271,7 @@ impl Stencil {
         let a_n = t * self.an[k];
         let a_s = t * self.as_[k];
         let idx = k * self.nt + j;
-        let (a_o, p_o) = if self.ocoef[idx] != 0.0 {
-            (self.ocoef[idx] * self.wth[j] * wz, self.p_orifice[self.oid[idx] as usize])
-        } else {
-            (0.0, 0.0)
-        };
+        let (a_o, p_o) = if self.ocoef[idx] != 0.0 { (self.ocoef[idx] * self.wth[j] * wz, self.p_orifice[self.oid[idx] as usize]) } else { (0.0, 0.0) };
         let a_p = a_e + a_w + a_n + a_s + a_o;
         let b = a_o * p_o - wz * self.src[j];
         (a_e, a_w, a_n, a_s, a_p, b)
@@ -321,11 +281,7 @@ impl Stencil {
     #[inline]
     pub fn orifice_term(&self, j: usize, k: usize) -> (f64, Option<usize>) {
         let idx = k * self.nt + j;
-        if self.ocoef[idx] != 0.0 {
-            (self.ocoef[idx] * self.wth[j] * self.wz[k], Some(self.oid[idx] as usize))
-        } else {
-            (0.0, None)
-        }
+        if self.ocoef[idx] != 0.0 { (self.ocoef[idx] * self.wth[j] * self.wz[k], Some(self.oid[idx] as usize)) } else { (0.0, None) }
     }
 
     /// Residual b − A p of node (j, k) for a full-grid field (edges hold 0).
@@ -336,11 +292,7 @@ impl Stencil {
         let jp = if j + 1 < nt { j + 1 } else { 0 };
         let jm = if j > 0 { j - 1 } else { nt - 1 };
         let row = k * nt;
-        b - a_p * p[row + j]
-            + a_e * self.east_open[j] * p[row + jp]
-            + a_w * self.west_open[j] * p[row + jm]
-            + a_n * p[row + nt + j]
-            + a_s * p[row - nt + j]
+        b - a_p * p[row + j] + a_e * self.east_open[j] * p[row + jp] + a_w * self.west_open[j] * p[row + jm] + a_n * p[row + nt + j] + a_s * p[row - nt + j]
     }
 
     /// Relative residual of a field: ‖r‖∞ / ‖b‖∞ with r = b − A p on free nodes and, for

@@ -230,41 +230,25 @@ pub struct RotorSpec {
 const NODE_TOL_REL: f64 = 1e-6;
 
 fn check_pos(field: String, v: f64) -> Result<(), RotorError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(RotorError::OutOfRange { field, value: v, range: "finite and > 0" })
-    }
+    if v.is_finite() && v > 0.0 { Ok(()) } else { Err(RotorError::OutOfRange { field, value: v, range: "finite and > 0" }) }
 }
 
 fn check_nonneg(field: String, v: f64) -> Result<(), RotorError> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(())
-    } else {
-        Err(RotorError::OutOfRange { field, value: v, range: "finite and >= 0" })
-    }
+    if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(RotorError::OutOfRange { field, value: v, range: "finite and >= 0" }) }
 }
 
 impl RotorSpec {
     /// Check every field; errors name the field, its value and the allowed range.
     pub fn validate(&self) -> Result<(), RotorError> {
         if self.sections.is_empty() {
-            return Err(RotorError::CountOutOfRange {
-                field: "sections".into(),
-                count: 0,
-                range: ">= 1",
-            });
+            return Err(RotorError::CountOutOfRange { field: "sections".into(), count: 0, range: ">= 1" });
         }
         for (i, s) in self.sections.iter().enumerate() {
             check_pos(format!("sections[{i}].length_m"), s.length_m)?;
             check_pos(format!("sections[{i}].outer_diameter_m"), s.outer_diameter_m)?;
             check_nonneg(format!("sections[{i}].inner_diameter_m"), s.inner_diameter_m)?;
             if s.inner_diameter_m >= s.outer_diameter_m {
-                return Err(RotorError::OutOfRange {
-                    field: format!("sections[{i}].inner_diameter_m"),
-                    value: s.inner_diameter_m,
-                    range: "< outer_diameter_m",
-                });
+                return Err(RotorError::OutOfRange { field: format!("sections[{i}].inner_diameter_m"), value: s.inner_diameter_m, range: "< outer_diameter_m" });
             }
             check_pos(format!("sections[{i}].youngs_modulus_pa"), s.youngs_modulus_pa)?;
             check_pos(format!("sections[{i}].density_kg_m3"), s.density_kg_m3)?;
@@ -273,19 +257,11 @@ impl RotorSpec {
                 // ν = E/(2G) − 1 must lie in (−1, 0.5) for an isotropic solid.
                 let nu = s.youngs_modulus_pa / (2.0 * g) - 1.0;
                 if !(nu > -1.0 && nu < 0.5) {
-                    return Err(RotorError::OutOfRange {
-                        field: format!("sections[{i}].shear_modulus_pa"),
-                        value: g,
-                        range: "such that the Poisson ratio E/(2G) − 1 lies in (−1, 0.5)",
-                    });
+                    return Err(RotorError::OutOfRange { field: format!("sections[{i}].shear_modulus_pa"), value: g, range: "such that the Poisson ratio E/(2G) − 1 lies in (−1, 0.5)" });
                 }
             }
             if s.elements == 0 || s.elements > 10_000 {
-                return Err(RotorError::CountOutOfRange {
-                    field: format!("sections[{i}].elements"),
-                    count: s.elements,
-                    range: "1..=10000",
-                });
+                return Err(RotorError::CountOutOfRange { field: format!("sections[{i}].elements"), count: s.elements, range: "1..=10000" });
             }
         }
         let z = self.node_positions_m();
@@ -293,10 +269,7 @@ impl RotorSpec {
             self.node_at(&z, format!("disks[{i}].position_m"), d.position_m)?;
             check_pos(format!("disks[{i}].mass_kg"), d.mass_kg)?;
             check_nonneg(format!("disks[{i}].polar_inertia_kg_m2"), d.polar_inertia_kg_m2)?;
-            check_nonneg(
-                format!("disks[{i}].diametral_inertia_kg_m2"),
-                d.diametral_inertia_kg_m2,
-            )?;
+            check_nonneg(format!("disks[{i}].diametral_inertia_kg_m2"), d.diametral_inertia_kg_m2)?;
         }
         for (i, &p) in self.bearing_positions_m.iter().enumerate() {
             self.node_at(&z, format!("bearing_positions_m[{i}]"), p)?;
@@ -324,16 +297,8 @@ impl RotorSpec {
             return Err(RotorError::OutOfRange { field, value: p, range: "finite" });
         }
         let total = *z.last().unwrap_or(&0.0);
-        let (i, d) = z
-            .iter()
-            .enumerate()
-            .map(|(i, &zi)| (i, (zi - p).abs()))
-            .fold((0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
-        if d <= NODE_TOL_REL * total.max(f64::MIN_POSITIVE) {
-            Ok(i)
-        } else {
-            Err(RotorError::NotOnNode { field, position_m: p, nearest_m: z[i] })
-        }
+        let (i, d) = z.iter().enumerate().map(|(i, &zi)| (i, (zi - p).abs())).fold((0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
+        if d <= NODE_TOL_REL * total.max(f64::MIN_POSITIVE) { Ok(i) } else { Err(RotorError::NotOnNode { field, position_m: p, nearest_m: z[i] }) }
     }
 
     /// The hermetic reciprocating compressor of papers J1/J2 (Table II / Table 1).
@@ -372,12 +337,7 @@ impl RotorSpec {
         };
         RotorSpec {
             sections: vec![steel(0.005, 1), steel(0.040, 9), steel(0.040, 9), steel(0.003, 1)],
-            disks: vec![DiskSpec {
-                position_m: 0.045,
-                mass_kg: 1.0,
-                polar_inertia_kg_m2: 1.0e-3,
-                diametral_inertia_kg_m2: 0.4e-3,
-            }],
+            disks: vec![DiskSpec { position_m: 0.045, mass_kg: 1.0, polar_inertia_kg_m2: 1.0e-3, diametral_inertia_kg_m2: 0.4e-3 }],
             bearing_positions_m: vec![0.005, 0.085],
             crank_position_m: 0.0,
         }
@@ -435,23 +395,13 @@ fn plane_matrices(s: &ShaftSection, l: f64) -> ([[f64; 4]; 4], [[f64; 4]; 4], [[
     let m4 = 13.0 / 420.0 + 3.0 * phi / 40.0 + p2 / 24.0;
     let m5 = 1.0 / 105.0 + phi / 60.0 + p2 / 120.0;
     let m6 = 1.0 / 140.0 + phi / 60.0 + p2 / 120.0;
-    let mtr = [
-        [m1, m2 * l, m3, -m4 * l],
-        [m2 * l, m5 * l2, m4 * l, -m6 * l2],
-        [m3, m4 * l, m1, -m2 * l],
-        [-m4 * l, -m6 * l2, -m2 * l, m5 * l2],
-    ];
+    let mtr = [[m1, m2 * l, m3, -m4 * l], [m2 * l, m5 * l2, m4 * l, -m6 * l2], [m3, m4 * l, m1, -m2 * l], [-m4 * l, -m6 * l2, -m2 * l, m5 * l2]];
     let mr = rho * i / (l * d);
     let r1 = 6.0 / 5.0;
     let r2 = 1.0 / 10.0 - phi / 2.0;
     let r3 = 2.0 / 15.0 + phi / 6.0 + p2 / 3.0;
     let r4 = 1.0 / 30.0 + phi / 6.0 - p2 / 6.0;
-    let rot = [
-        [r1, r2 * l, -r1, r2 * l],
-        [r2 * l, r3 * l2, -r2 * l, -r4 * l2],
-        [-r1, -r2 * l, r1, -r2 * l],
-        [r2 * l, -r4 * l2, -r2 * l, r3 * l2],
-    ];
+    let rot = [[r1, r2 * l, -r1, r2 * l], [r2 * l, r3 * l2, -r2 * l, -r4 * l2], [-r1, -r2 * l, r1, -r2 * l], [r2 * l, -r4 * l2, -r2 * l, r3 * l2]];
     let mut m = [[0.0; 4]; 4];
     let mut mrot = [[0.0; 4]; 4];
     for r in 0..4 {
@@ -478,11 +428,7 @@ pub struct LinearBearing {
 impl LinearBearing {
     /// Isotropic spring–damper (k, c on the diagonal).
     pub fn isotropic(node: usize, k_n_per_m: f64, c_n_s_per_m: f64) -> Self {
-        LinearBearing {
-            node,
-            stiffness_n_per_m: [[k_n_per_m, 0.0], [0.0, k_n_per_m]],
-            damping_n_s_per_m: [[c_n_s_per_m, 0.0], [0.0, c_n_s_per_m]],
-        }
+        LinearBearing { node, stiffness_n_per_m: [[k_n_per_m, 0.0], [0.0, k_n_per_m]], damping_n_s_per_m: [[c_n_s_per_m, 0.0], [0.0, c_n_s_per_m]] }
     }
 }
 
@@ -594,12 +540,7 @@ impl Rotor {
             g[(b + 3, b + 2)] -= d.polar_inertia_kg_m2;
             disk_nodes.push(nd);
         }
-        let bearing_nodes = spec
-            .bearing_positions_m
-            .iter()
-            .enumerate()
-            .map(|(i, &p)| spec.node_at(&z, format!("bearing_positions_m[{i}]"), p))
-            .collect::<Result<Vec<_>, _>>()?;
+        let bearing_nodes = spec.bearing_positions_m.iter().enumerate().map(|(i, &p)| spec.node_at(&z, format!("bearing_positions_m[{i}]"), p)).collect::<Result<Vec<_>, _>>()?;
         let crank_node = spec.node_at(&z, "crank_position_m".into(), spec.crank_position_m)?;
         let m_chol = Cholesky::new(m.clone()).ok_or(RotorError::NotPositiveDefinite("M"))?;
         Ok(Rotor { spec, z_m: z, m, k, g, m_chol, bearing_nodes, disk_nodes, crank_node })
@@ -655,20 +596,11 @@ impl Rotor {
     /// (Fig. 5.4).
     pub fn crank_dofs(&self) -> [usize; 4] {
         let c = self.crank_node;
-        [
-            dof_index(c, Dof::X),
-            dof_index(c, Dof::Y),
-            dof_index(c, Dof::Beta),
-            dof_index(c, Dof::Gamma),
-        ]
+        [dof_index(c, Dof::X), dof_index(c, Dof::Y), dof_index(c, Dof::Beta), dof_index(c, Dof::Gamma)]
     }
     /// Range-checked global DOF index.
     pub fn node_dof(&self, node: usize, dof: Dof) -> Result<usize, RotorError> {
-        if node < self.n_nodes() {
-            Ok(dof_index(node, dof))
-        } else {
-            Err(RotorError::NodeOutOfRange { node, n_nodes: self.n_nodes() })
-        }
+        if node < self.n_nodes() { Ok(dof_index(node, dof)) } else { Err(RotorError::NodeOutOfRange { node, n_nodes: self.n_nodes() }) }
     }
     /// Total mass of shaft and disks (kg), from M (sum of the x-translation block).
     pub fn total_mass_kg(&self) -> f64 {
@@ -687,13 +619,7 @@ impl Rotor {
         DVector::zeros(self.ndof())
     }
     /// Add a force (F_X, F_Y) (N) at a node, e.g. a film-bearing force.
-    pub fn add_force(
-        &self,
-        f: &mut DVector<f64>,
-        node: usize,
-        fx_n: f64,
-        fy_n: f64,
-    ) -> Result<(), RotorError> {
+    pub fn add_force(&self, f: &mut DVector<f64>, node: usize, fx_n: f64, fy_n: f64) -> Result<(), RotorError> {
         self.check_len("load vector", f.len())?;
         let b = self.node_dof(node, Dof::X)?;
         f[b] += fx_n;
@@ -701,13 +627,7 @@ impl Rotor {
         Ok(())
     }
     /// Add moments (M_X about X, conjugate to β; M_Y about Y, conjugate to Γ) (N·m).
-    pub fn add_moment(
-        &self,
-        f: &mut DVector<f64>,
-        node: usize,
-        mx_nm: f64,
-        my_nm: f64,
-    ) -> Result<(), RotorError> {
+    pub fn add_moment(&self, f: &mut DVector<f64>, node: usize, mx_nm: f64, my_nm: f64) -> Result<(), RotorError> {
         self.check_len("load vector", f.len())?;
         let b = self.node_dof(node, Dof::Beta)?;
         f[b] += mx_nm;
@@ -716,11 +636,7 @@ impl Rotor {
     }
 
     fn check_len(&self, what: &'static str, got: usize) -> Result<(), RotorError> {
-        if got == self.ndof() {
-            Ok(())
-        } else {
-            Err(RotorError::DimensionMismatch { what, expected: self.ndof(), got })
-        }
+        if got == self.ndof() { Ok(()) } else { Err(RotorError::DimensionMismatch { what, expected: self.ndof(), got }) }
     }
 
     /// q̈ = M⁻¹ (f − Ω G q̇ − K q) (Eq. 2.20), with the Cholesky factor of M computed once
@@ -728,13 +644,7 @@ impl Rotor {
     /// bearing nodes, crank-connection forces/moments at the crank node, unbalance,
     /// preload ([`Rotor::add_force`], [`Rotor::add_moment`]). K is the free shaft's: film
     /// bearings enter only through `f_ext`.
-    pub fn accelerations(
-        &self,
-        q: &DVector<f64>,
-        qd: &DVector<f64>,
-        omega_rad_s: f64,
-        f_ext: &DVector<f64>,
-    ) -> Result<DVector<f64>, RotorError> {
+    pub fn accelerations(&self, q: &DVector<f64>, qd: &DVector<f64>, omega_rad_s: f64, f_ext: &DVector<f64>) -> Result<DVector<f64>, RotorError> {
         self.check_len("q", q.len())?;
         self.check_len("qd", qd.len())?;
         self.check_len("f_ext", f_ext.len())?;
@@ -749,10 +659,7 @@ impl Rotor {
     }
 
     /// Supported K and C (full size) and the list of free DOFs.
-    fn supported(
-        &self,
-        sup: &Supports,
-    ) -> Result<(DMatrix<f64>, DMatrix<f64>, Vec<usize>), RotorError> {
+    fn supported(&self, sup: &Supports) -> Result<(DMatrix<f64>, DMatrix<f64>, Vec<usize>), RotorError> {
         let n = self.ndof();
         let mut k = self.k.clone();
         let mut c = DMatrix::zeros(n, n);
@@ -763,11 +670,7 @@ impl Rotor {
                     let kv = b.stiffness_n_per_m[r][s];
                     let cv = b.damping_n_s_per_m[r][s];
                     if !kv.is_finite() || !cv.is_finite() {
-                        return Err(RotorError::OutOfRange {
-                            field: format!("bearings[{i}] coefficient [{r}][{s}]"),
-                            value: if kv.is_finite() { cv } else { kv },
-                            range: "finite",
-                        });
+                        return Err(RotorError::OutOfRange { field: format!("bearings[{i}] coefficient [{r}][{s}]"), value: if kv.is_finite() { cv } else { kv }, range: "finite" });
                     }
                     k[(base + r, base + s)] += kv;
                     c[(base + r, base + s)] += cv;
@@ -793,20 +696,11 @@ impl Rotor {
         let chol = Cholesky::new(m).ok_or(RotorError::NotPositiveDefinite("reduced M"))?;
         let l = chol.l();
         // A = L⁻¹ K L⁻ᵀ: solve L X = K, then L Aᵀ = Xᵀ (A symmetric).
-        let x = l
-            .solve_lower_triangular(&k)
-            .ok_or(RotorError::NotPositiveDefinite("reduced M"))?;
-        let a = l
-            .solve_lower_triangular(&x.transpose())
-            .ok_or(RotorError::NotPositiveDefinite("reduced M"))?;
+        let x = l.solve_lower_triangular(&k).ok_or(RotorError::NotPositiveDefinite("reduced M"))?;
+        let a = l.solve_lower_triangular(&x.transpose()).ok_or(RotorError::NotPositiveDefinite("reduced M"))?;
         let a = (&a + a.transpose()) * 0.5; // remove round-off asymmetry
-        let eig = SymmetricEigen::try_new(a, 1e-14, 10_000)
-            .ok_or(RotorError::EigenFailure("symmetric eigen of L⁻¹KL⁻ᵀ"))?;
-        let mut f: Vec<f64> = eig
-            .eigenvalues
-            .iter()
-            .map(|&lam| lam.max(0.0).sqrt() / (2.0 * std::f64::consts::PI))
-            .collect();
+        let eig = SymmetricEigen::try_new(a, 1e-14, 10_000).ok_or(RotorError::EigenFailure("symmetric eigen of L⁻¹KL⁻ᵀ"))?;
+        let mut f: Vec<f64> = eig.eigenvalues.iter().map(|&lam| lam.max(0.0).sqrt() / (2.0 * std::f64::consts::PI)).collect();
         f.sort_by(|a, b| a.total_cmp(b));
         Ok(f)
     }
@@ -821,8 +715,7 @@ impl Rotor {
         let nf = free.len();
         let m = self.m.select_rows(&free).select_columns(&free);
         let k = k.select_rows(&free).select_columns(&free);
-        let d = c.select_rows(&free).select_columns(&free)
-            + self.g.select_rows(&free).select_columns(&free) * omega_rad_s;
+        let d = c.select_rows(&free).select_columns(&free) + self.g.select_rows(&free).select_columns(&free) * omega_rad_s;
         let chol = Cholesky::new(m).ok_or(RotorError::NotPositiveDefinite("reduced M"))?;
         let mik = chol.solve(&k);
         let mid = chol.solve(&d);
@@ -839,8 +732,7 @@ impl Rotor {
                 a[(nf + i, nf + j)] = -mid[(i, j)];
             }
         }
-        let schur = Schur::try_new(a.clone(), 1e-14, 100_000)
-            .ok_or(RotorError::EigenFailure("real Schur of the state matrix"))?;
+        let schur = Schur::try_new(a.clone(), 1e-14, 100_000).ok_or(RotorError::EigenFailure("real Schur of the state matrix"))?;
         let lams = schur.complex_eigenvalues();
         let scale = lams.iter().map(|l| l.norm()).fold(0.0, f64::max);
         // Characteristic length to put tilts (rad) on the scale of displacements (m).
@@ -858,13 +750,7 @@ impl Rotor {
             } else {
                 Whirl::Planar
             };
-            out.push(WhirlMode {
-                eigenvalue: *lam,
-                frequency_hz: lam.im / (2.0 * std::f64::consts::PI),
-                damping_ratio: -lam.re / lam.norm(),
-                whirl_ratio: ratio,
-                direction,
-            });
+            out.push(WhirlMode { eigenvalue: *lam, frequency_hz: lam.im / (2.0 * std::f64::consts::PI), damping_ratio: -lam.re / lam.norm(), whirl_ratio: ratio, direction });
         }
         out.sort_by(|a, b| a.frequency_hz.total_cmp(&b.frequency_hz));
         Ok(out)
@@ -919,10 +805,7 @@ impl Rotor {
 pub fn unbalance_force(m_e_kg_m: f64, omega_rad_s: f64, omega_dot_rad_s2: f64, angle_rad: f64) -> (f64, f64) {
     let (s, c) = angle_rad.sin_cos();
     let w2 = omega_rad_s * omega_rad_s;
-    (
-        m_e_kg_m * (w2 * c - omega_dot_rad_s2 * s),
-        m_e_kg_m * (w2 * s + omega_dot_rad_s2 * c),
-    )
+    (m_e_kg_m * (w2 * c - omega_dot_rad_s2 * s), m_e_kg_m * (w2 * s + omega_dot_rad_s2 * c))
 }
 
 #[cfg(test)]
@@ -1012,10 +895,7 @@ mod tests {
         assert!(matches!(Rotor::new(s).unwrap_err(), RotorError::CountOutOfRange { .. }));
         let r = Rotor::new(uniform(2, false)).unwrap();
         let short = DVector::zeros(3);
-        assert!(matches!(
-            r.accelerations(&short, &short, 0.0, &short).unwrap_err(),
-            RotorError::DimensionMismatch { .. }
-        ));
+        assert!(matches!(r.accelerations(&short, &short, 0.0, &short).unwrap_err(), RotorError::DimensionMismatch { .. }));
     }
 
     /// Unbalance force direction: along the eccentricity, magnitude m e Ω² (1e-12 N), and

@@ -73,15 +73,7 @@ pub fn unit_bearing(l_over_d: f64) -> Bearing {
 
 /// Solves the film at eccentricity ratio `eps` (line of centres along +X) and speed
 /// `speed_rev_s`, with injection pressures `p_inj_pa` per channel.
-pub fn static_point(
-    backend: &mut dyn FilmBackend,
-    bearing: &Bearing,
-    grid_spec: GridSpec,
-    options: &FilmOptions,
-    eps: f64,
-    speed_rev_s: f64,
-    p_inj_pa: &[f64],
-) -> Result<StaticPoint, StaticError> {
+pub fn static_point(backend: &mut dyn FilmBackend, bearing: &Bearing, grid_spec: GridSpec, options: &FilmOptions, eps: f64, speed_rev_s: f64, p_inj_pa: &[f64]) -> Result<StaticPoint, StaticError> {
     if !(0.0..1.0).contains(&eps) || !eps.is_finite() {
         return Err(StaticError::Range { field: "eps", value: eps, allowed: "0 ≤ eps < 1" });
     }

@@ -496,9 +496,7 @@ impl Design {
 fn rule_levels(r: &InjectionRule) -> (f64, f64) {
     match r.resolve() {
         Ok(InjectionRule::Constant { p_mpa }) => (p_mpa, p_mpa),
-        Ok(InjectionRule::CrankWindow { p_high_mpa, p_low_mpa, .. }) | Ok(InjectionRule::AttitudeWindow { p_high_mpa, p_low_mpa, .. }) => {
-            (p_high_mpa, p_low_mpa)
-        }
+        Ok(InjectionRule::CrankWindow { p_high_mpa, p_low_mpa, .. }) | Ok(InjectionRule::AttitudeWindow { p_high_mpa, p_low_mpa, .. }) => (p_high_mpa, p_low_mpa),
         Ok(InjectionRule::Table { p_mpa, .. }) => (p_mpa.iter().cloned().fold(0.0, f64::max), p_mpa.iter().cloned().fold(f64::INFINITY, f64::min)),
         _ => (0.0, 0.0),
     }
@@ -523,7 +521,14 @@ impl HybridSection {
         for l in &self.layouts {
             for r in &rules {
                 let (hi, lo) = rule_levels(r);
-                out.push(Design { layout: Layout::Named(l.name.clone()), rule: RuleKind::of(r), injection: Injection::Prescribed, rows: l.angles_deg.iter().map(|&a| (a, r.clone())).collect(), p_high_mpa: hi, p_low_mpa: lo });
+                out.push(Design {
+                    layout: Layout::Named(l.name.clone()),
+                    rule: RuleKind::of(r),
+                    injection: Injection::Prescribed,
+                    rows: l.angles_deg.iter().map(|&a| (a, r.clone())).collect(),
+                    p_high_mpa: hi,
+                    p_low_mpa: lo,
+                });
             }
         }
         for c in &self.cases {
@@ -656,13 +661,7 @@ impl Study {
 
     /// Checks ranges; `text` locates the line of a bad field.
     pub(crate) fn validate(&self, text: &str, file: &str) -> Result<(), StudyError> {
-        let range = |field: &str, value: String, allowed: &str| StudyError::Range {
-            file: file.to_string(),
-            line: line_of(text, field),
-            field: field.to_string(),
-            value,
-            allowed: allowed.to_string(),
-        };
+        let range = |field: &str, value: String, allowed: &str| StudyError::Range { file: file.to_string(), line: line_of(text, field), field: field.to_string(), value, allowed: allowed.to_string() };
         for v in self.machine.speed_rpm.values() {
             if !(v > 0.0 && v <= 50_000.0) {
                 return Err(range("machine.speed_rpm", v.to_string(), "0 < speed_rpm ≤ 50000"));
@@ -672,9 +671,7 @@ impl Study {
             return Err(range("machine.speed_rpm", "[]".into(), "at least one speed"));
         }
         self.bearing.validate().map_err(|e| match e {
-            crate::bearing::GeometryError::OutOfRange { field, value, allowed } => {
-                range(&format!("bearing.{field}"), value.to_string(), &allowed)
-            }
+            crate::bearing::GeometryError::OutOfRange { field, value, allowed } => range(&format!("bearing.{field}"), value.to_string(), &allowed),
             other => StudyError::Parse { file: file.to_string(), message: other.to_string() },
         })?;
         let i = &self.integration;
@@ -732,11 +729,7 @@ impl Study {
             }
         }
         if self.machine.speed_control == SpeedControl::Drive && self.mechanism().drive == crate::mechanism::Drive::ConstantSpeed {
-            return Err(range(
-                "machine.speed_control",
-                "\"drive\"".into(),
-                "\"prescribed\", or \"drive\" with a mechanism whose drive is a motor curve or a torque (the compressor preset has one)",
-            ));
+            return Err(range("machine.speed_control", "\"drive\"".into(), "\"prescribed\", or \"drive\" with a mechanism whose drive is a motor curve or a torque (the compressor preset has one)"));
         }
         if let Some(m) = &self.machine.mechanism {
             m.validate().map_err(|e| StudyError::Parse { file: file.to_string(), message: format!("machine.mechanism: {e}") })?;
@@ -763,13 +756,7 @@ impl Study {
         if let Some(h) = &self.hybrid {
             for (r, (angle, _)) in d.rows.iter().enumerate() {
                 for zr in [h.land_ratio, 1.0 - h.land_ratio] {
-                    b.orifices.push(crate::bearing::Orifice {
-                        angle_deg: *angle,
-                        z_m: zr * b.width_m,
-                        diameter_m: h.orifice_diameter_m,
-                        length_m: h.orifice_length_m,
-                        channel: r,
-                    });
+                    b.orifices.push(crate::bearing::Orifice { angle_deg: *angle, z_m: zr * b.width_m, diameter_m: h.orifice_diameter_m, length_m: h.orifice_length_m, channel: r });
                 }
             }
         }

@@ -15,15 +15,8 @@ use std::process::Command;
 
 /// The bundled studies, reduced: `(name, how to run it)`. The design space runs one shard of
 /// 150 (≈ 15 candidates) and is merged with `--partial`.
-const STUDIES: [(&str, Option<&str>); 7] = [
-    ("ice_chl", None),
-    ("hrc_chl", None),
-    ("hrc_hybrid", None),
-    ("hrc_flexible", None),
-    ("ice_hybrid_rules", None),
-    ("ice_injector", None),
-    ("ice_design_space", Some("0/150")),
-];
+const STUDIES: [(&str, Option<&str>); 7] =
+    [("ice_chl", None), ("hrc_chl", None), ("hrc_hybrid", None), ("hrc_flexible", None), ("ice_hybrid_rules", None), ("ice_injector", None), ("ice_design_space", Some("0/150"))];
 
 /// The study's text on a 36×9 grid with a fifth of the steps.
 fn reduced(name: &str) -> String {

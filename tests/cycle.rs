@@ -1,6 +1,6 @@
 //! Coupled cycle (case II, prescribed speed) with the thesis's engine and compressor.
 use oilfilm::closed_form::{self, FilmModel};
-use oilfilm::cycle::{run_cycle, CycleError, CycleSettings};
+use oilfilm::cycle::{CycleError, CycleSettings, run_cycle};
 use oilfilm::loads::CylinderPressure;
 use oilfilm::mechanism::SliderCrank;
 use oilfilm::*;
@@ -21,8 +21,15 @@ fn engine_cycle_with_short_bearing_film_reaches_a_periodic_orbit() {
     let settings = CycleSettings { steps_per_cycle: 1440, periodic_tol: 1e-2, ..Default::default() };
     let r = run_cycle(&mech, &p, 3000.0, &mut film, &settings, b.clearance_m).unwrap();
     let (h, hdeg) = r.h_min();
-    println!("short: cycles {} solves {} h_min {:.2} µm at {hdeg}°, F_max {:.0} N, P_f {:.1} W, v_rms {:.2} mm/s",
-        r.cycles, r.film_solves, h * 1e6, r.film_force_max_n(), r.friction_power_avg_w(), r.v_rms_m_s() * 1e3);
+    println!(
+        "short: cycles {} solves {} h_min {:.2} µm at {hdeg}°, F_max {:.0} N, P_f {:.1} W, v_rms {:.2} mm/s",
+        r.cycles,
+        r.film_solves,
+        h * 1e6,
+        r.film_force_max_n(),
+        r.friction_power_avg_w(),
+        r.v_rms_m_s() * 1e3
+    );
     assert!(h > 0.0 && h < b.clearance_m);
     // The film carries the peak combustion load (≈ 15.2 kN at firing TDC, case I).
     assert!(r.film_force_max_n() > 10e3 && r.film_force_max_n() < 25e3, "{}", r.film_force_max_n());
@@ -36,16 +43,23 @@ fn engine_cycle_with_finite_film_reaches_a_periodic_orbit() {
     let mut sor = make_backend(SolverKind::Sor, SolverParams::default()).unwrap();
     let mech = SliderCrank::thesis_engine();
     let p = CylinderPressure::thesis_engine(3000.0);
-    let mut film = |_deg: f64, s: &JournalState| {
-        sor.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap()
-    };
+    let mut film = |_deg: f64, s: &JournalState| sor.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap();
     let settings = CycleSettings { steps_per_cycle: 720, ..Default::default() };
     let t = std::time::Instant::now();
     let r = run_cycle(&mech, &p, 3000.0, &mut film, &settings, b.clearance_m).unwrap();
     let (h, hdeg) = r.h_min();
     let (pm, pdeg) = r.p_max();
-    println!("finite: cycles {} solves {} in {:?}: h_min {:.2} µm at {hdeg}°, p_max {:.1} MPa at {pdeg}°, F_max {:.0} N, P_f {:.1} W, v_rms {:.2} mm/s",
-        r.cycles, r.film_solves, t.elapsed(), h * 1e6, pm * 1e-6, r.film_force_max_n(), r.friction_power_avg_w(), r.v_rms_m_s() * 1e3);
+    println!(
+        "finite: cycles {} solves {} in {:?}: h_min {:.2} µm at {hdeg}°, p_max {:.1} MPa at {pdeg}°, F_max {:.0} N, P_f {:.1} W, v_rms {:.2} mm/s",
+        r.cycles,
+        r.film_solves,
+        t.elapsed(),
+        h * 1e6,
+        pm * 1e-6,
+        r.film_force_max_n(),
+        r.friction_power_avg_w(),
+        r.v_rms_m_s() * 1e3
+    );
     assert!(h > 0.0 && h < b.clearance_m);
 }
 
@@ -62,19 +76,11 @@ fn too_coarse_time_step_fails_with_a_reason_not_a_panic() {
     }
 }
 
-fn finite_cycle(
-    bearing: &Bearing,
-    mech: &SliderCrank,
-    p: &CylinderPressure,
-    speed_rpm: f64,
-    settings: CycleSettings,
-) -> oilfilm::cycle::CycleResult {
+fn finite_cycle(bearing: &Bearing, mech: &SliderCrank, p: &CylinderPressure, speed_rpm: f64, settings: CycleSettings) -> oilfilm::cycle::CycleResult {
     let grid = Grid::new(bearing, GridSpec { n_theta: 30, n_z: 9 }).unwrap();
     let opts = FilmOptions::default();
     let mut sor = make_backend(SolverKind::Sor, SolverParams::default()).unwrap();
-    let mut film = |_deg: f64, s: &JournalState| {
-        sor.solve_batch(&[FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap()
-    };
+    let mut film = |_deg: f64, s: &JournalState| sor.solve_batch(&[FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap();
     run_cycle(mech, p, speed_rpm, &mut film, &settings, bearing.clearance_m).unwrap()
 }
 
@@ -85,10 +91,8 @@ fn thesis_heun_scheme_and_newton_scheme_agree_within_2pct_with_10x_fewer_solves(
     let compressor = Bearing { radius_m: 0.008, width_m: 0.012, clearance_m: 15e-6, viscosity_pa_s: 0.005, orifices: vec![] };
     let mut mech_c = SliderCrank::thesis_compressor();
     mech_c.drive = oilfilm::mechanism::Drive::ConstantSpeed;
-    let machines = [
-        ("engine", engine, SliderCrank::thesis_engine(), CylinderPressure::thesis_engine(3000.0), 3000.0),
-        ("compressor", compressor, mech_c, CylinderPressure::thesis_compressor(), 2980.0),
-    ];
+    let machines =
+        [("engine", engine, SliderCrank::thesis_engine(), CylinderPressure::thesis_engine(3000.0), 3000.0), ("compressor", compressor, mech_c, CylinderPressure::thesis_compressor(), 2980.0)];
     for (name, b, mech, p, rpm) in machines {
         // The fixed-point corrector needs Δt below the film's damping time 2m/c_film
         // (≈ 2.5 µs for the engine, 1.2 µs for the compressor) — and near it the fixed point contracts slowly: 48 000 steps per cycle.
@@ -101,8 +105,15 @@ fn thesis_heun_scheme_and_newton_scheme_agree_within_2pct_with_10x_fewer_solves(
         let per_cycle = |r: &oilfilm::cycle::CycleResult| r.film_solves as f64 / r.cycles as f64;
         println!(
             "{name}: h_min heun {:.3} µm newton {:.3} µm ({:+.2} %), p_max heun {:.3} newton {:.3} MPa ({:+.2} %), solves/cycle heun {:.0} newton {:.0} (×{:.1})",
-            hh * 1e6, hn * 1e6, 100.0 * (hn / hh - 1.0), ph * 1e-6, pn * 1e-6, 100.0 * (pn / ph - 1.0),
-            per_cycle(&heun), per_cycle(&newton), per_cycle(&heun) / per_cycle(&newton)
+            hh * 1e6,
+            hn * 1e6,
+            100.0 * (hn / hh - 1.0),
+            ph * 1e-6,
+            pn * 1e-6,
+            100.0 * (pn / ph - 1.0),
+            per_cycle(&heun),
+            per_cycle(&newton),
+            per_cycle(&heun) / per_cycle(&newton)
         );
         assert!((hn / hh - 1.0).abs() < 0.02, "{name}: h_min {hn} vs {hh}");
         assert!((pn / ph - 1.0).abs() < 0.02, "{name}: p_max {pn} vs {ph}");

@@ -1,9 +1,9 @@
 //! Design spaces (`[sweep]`): samplers, constraints, errors, `oilfilm plan`, baselines per
 //! machine. No cycles run here: everything is resolved and tabulated only.
-use oilfilm::design::{latin_hypercube, sobol, sobol_raw, Constraint, Level};
+use oilfilm::design::{Constraint, Level, latin_hypercube, sobol, sobol_raw};
 use oilfilm::results::{Row, Value};
-use oilfilm::run::{add_power_saving, cases, plan::design_row};
 use oilfilm::run::Plan as Study;
+use oilfilm::run::{add_power_saving, cases, plan::design_row};
 use polars::prelude::*;
 use std::process::Command;
 
@@ -206,7 +206,9 @@ fn zipped_pairs_vary_together_and_crossed_pairs_are_constrained() {
 
 #[test]
 fn any_setting_path_is_sweepable_and_lands_in_the_candidate_study() {
-    let s = study("[sweep]\n[sweep.parameters]\n\"film.grid\" = [\"36x9\", \"40x9\"]\n\"integration.steps_per_cycle\" = { min = 72, max = 144, steps = 2 }\naspect_ratio = [0.5]\nspeed_rpm = [2400]\n").unwrap();
+    let s =
+        study("[sweep]\n[sweep.parameters]\n\"film.grid\" = [\"36x9\", \"40x9\"]\n\"integration.steps_per_cycle\" = { min = 72, max = 144, steps = 2 }\naspect_ratio = [0.5]\nspeed_rpm = [2400]\n")
+            .unwrap();
     let cs = cases(&s);
     // Four machines (grid × steps), each with its baseline, and no hybrid candidate since
     // the [hybrid] section has no layouts.
@@ -239,7 +241,13 @@ fn one_baseline_per_machine_and_power_saving_uses_its_own() {
         .map(|c| {
             let mut r = design_row(&s, c);
             let small = c.study.as_ref().unwrap().bearing.clearance_m < 30e-6;
-            let w = if c.design.rows.is_empty() { if small { 100.0 } else { 200.0 } } else if small { 90.0 } else { 190.0 };
+            let w = if c.design.rows.is_empty() {
+                if small { 100.0 } else { 200.0 }
+            } else if small {
+                90.0
+            } else {
+                190.0
+            };
             r.set("friction_power_w", w).set("injection_power_w", if c.design.rows.is_empty() { 0.0 } else { 1.0 }).set("h_min_um", 5.0);
             r
         })
@@ -259,7 +267,11 @@ fn one_baseline_per_machine_and_power_saving_uses_its_own() {
 #[test]
 fn lhs_and_sobol_designs_are_seeded_and_map_categories() {
     for sampler in ["lhs", "sobol"] {
-        let sw = |seed: u64| format!("[sweep]\nsampler = \"{sampler}\"\nsamples = 64\nseed = {seed}\nconstraints = [\"p_high_mpa > p_low_mpa\"]\n[sweep.parameters]\n\"bearing.clearance_m\" = {{ min = 20e-6, max = 40e-6 }}\nrule = [\"R1\", \"R2\", \"R4\"]\np_high_mpa = {{ min = 6, max = 12 }}\np_low_mpa = [0, 5]\norifice_angle_1_deg = {{ min = 150, max = 270, step = 15 }}\n");
+        let sw = |seed: u64| {
+            format!(
+                "[sweep]\nsampler = \"{sampler}\"\nsamples = 64\nseed = {seed}\nconstraints = [\"p_high_mpa > p_low_mpa\"]\n[sweep.parameters]\n\"bearing.clearance_m\" = {{ min = 20e-6, max = 40e-6 }}\nrule = [\"R1\", \"R2\", \"R4\"]\np_high_mpa = {{ min = 6, max = 12 }}\np_low_mpa = [0, 5]\norifice_angle_1_deg = {{ min = 150, max = 270, step = 15 }}\n"
+            )
+        };
         let a = study(&sw(1)).unwrap();
         let b = study(&sw(1)).unwrap();
         let c = study(&sw(2)).unwrap();

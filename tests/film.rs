@@ -292,18 +292,12 @@ fn batch_results_do_not_depend_on_thread_count() {
     let bearing = hybrid_bearing(&[180.0]);
     let grid = Grid::new(&bearing, GridSpec::default()).unwrap();
     let opts = reynolds();
-    let states: Vec<JournalState> = (0..16)
-        .map(|i| JournalState::at_eccentricity(bearing.clearance_m, 0.1 + 0.05 * i as f64, 0.4 * i as f64, 250.0))
-        .collect();
+    let states: Vec<JournalState> = (0..16).map(|i| JournalState::at_eccentricity(bearing.clearance_m, 0.1 + 0.05 * i as f64, 0.4 * i as f64, 250.0)).collect();
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
             let mut sor = make_backend(SolverKind::Sor, SolverParams::default()).unwrap();
-            let batch: Vec<FilmProblem> = states
-                .iter()
-                .enumerate()
-                .map(|(i, s)| FilmProblem { slot: i, bearing: &bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: &[5e6] })
-                .collect();
+            let batch: Vec<FilmProblem> = states.iter().enumerate().map(|(i, s)| FilmProblem { slot: i, bearing: &bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: &[5e6] }).collect();
             sor.solve_batch(&batch).into_iter().map(|r| r.unwrap().force_x_n.to_bits()).collect::<Vec<u64>>()
         })
     };

@@ -6,8 +6,8 @@
 
 use oilfilm::bearing::{Bearing, JournalState};
 use oilfilm::closed_form::{self, FilmModel};
-use oilfilm::cycle::{run_cycle, CycleResult, CycleSettings};
-use oilfilm::flexible::{pin_load, run_flexible_cycle, scale_moduli, FlexSettings, FlexibleResult};
+use oilfilm::cycle::{CycleResult, CycleSettings, run_cycle};
+use oilfilm::flexible::{FlexSettings, FlexibleResult, pin_load, run_flexible_cycle, scale_moduli};
 use oilfilm::loads::CylinderPressure;
 use oilfilm::mechanism::{Case, Drive, MechState, SliderCrank};
 use oilfilm::rotor::{LinearBearing, Rotor, RotorSpec, ShaftSection, Supports};
@@ -253,8 +253,14 @@ fn stiff_light_shaft_on_the_crank_bearing_reduces_to_case_ii() {
         let fl = r.bearings[1].film_force_max_n();
         let eh = (h3 - h2) / h2;
         let ef = (f3 - f2) / f2;
-        println!("E × {scale:e}: h_min {:.4} µm (case II {:.4}), {:+.3} %; max force {f3:.2} N (case II {f2:.2}), {:+.3} %; lower {fl:.3} N; {} cycles",
-            h3 * 1e6, h2 * 1e6, 100.0 * eh, 100.0 * ef, r.cycles);
+        println!(
+            "E × {scale:e}: h_min {:.4} µm (case II {:.4}), {:+.3} %; max force {f3:.2} N (case II {f2:.2}), {:+.3} %; lower {fl:.3} N; {} cycles",
+            h3 * 1e6,
+            h2 * 1e6,
+            100.0 * eh,
+            100.0 * ef,
+            r.cycles
+        );
         errs.push(eh.abs().max(ef.abs()));
         // Measured: h_min +0.10 %, max force −0.05 % (both scales) — the remainder is the
         // different time integrators at 1° steps (HHT-α, α = −0.1, vs case II's Newton
@@ -305,8 +311,16 @@ fn case_iii_vs_case_ii_on_the_compressor() {
     let off = oilfilm::loads::THESIS_COMPRESSOR_THETA_C_AT_TDC_DEG;
     println!("case II : h_min {:.3} µm at θc {:.1}°, max force {:.1} N, mean {:.1} N, {} cycles, {} solves", h2 * 1e6, (d2 + off) % 360.0, ii.film_force_max_n(), mean(&ii), ii.cycles, ii.film_solves);
     println!("case III upper: h_min {:.3} µm at θc {:.1}°, max force {:.1} N, mean {:.1} N", h3 * 1e6, (d3 + off) % 360.0, up.film_force_max_n(), mean(up));
-    println!("case III lower: h_min {:.3} µm at θc {:.1}°, max force {:.1} N, mean {:.1} N; max tilt {:.4} mrad; {} cycles, {} solves",
-        hl * 1e6, (dl + off) % 360.0, lo.film_force_max_n(), mean(lo), iii.max_tilt_rad() * 1e3, iii.cycles, iii.film_solves);
+    println!(
+        "case III lower: h_min {:.3} µm at θc {:.1}°, max force {:.1} N, mean {:.1} N; max tilt {:.4} mrad; {} cycles, {} solves",
+        hl * 1e6,
+        (dl + off) % 360.0,
+        lo.film_force_max_n(),
+        mean(lo),
+        iii.max_tilt_rad() * 1e3,
+        iii.cycles,
+        iii.film_solves
+    );
     let rel = |a: f64, b: f64| (a - b).abs() / b;
     let (lever_up, lever_lo) = (95.0 / 80.0, 15.0 / 80.0);
     assert!(rel(up.film_force_max_n(), lever_up * ii.film_force_max_n()) < 0.06, "upper max {}", up.film_force_max_n());
@@ -318,4 +332,3 @@ fn case_iii_vs_case_ii_on_the_compressor() {
     assert!(tilt > 1e-5 && tilt < 2.5e-3, "tilt {tilt} rad");
     assert!(h3 < 0.98 * h2, "h_min case III {h3} vs case II {h2}");
 }
-

@@ -8,8 +8,8 @@
 //!   case they print a skip line and pass.
 
 mod common;
-use oilfilm::backend::{make_backend, FilmBackend, FilmProblem, SolverKind, SolverParams};
 use oilfilm::backend::gpu::{self, types};
+use oilfilm::backend::{FilmBackend, FilmProblem, SolverKind, SolverParams, make_backend};
 use oilfilm::statics::{static_point, unit_bearing};
 use oilfilm::{Bearing, Cavitation, FilmError, FilmOptions, FilmResult, Grid, GridSpec, JournalState, Orifice};
 use std::f64::consts::PI;
@@ -42,9 +42,7 @@ fn shaders_parse_and_validate() {
     assert!(files.len() >= 3, "expected the prelude, SOR and integral shaders, found {}", files.len());
     for (name, src) in kernel_sources() {
         let module = parse(name, src);
-        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default())
-            .validate(&module)
-            .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
+        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default()).validate(&module).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
     }
     // The Rust side embeds the same files: the prelude, and each other file as the body of
     // a kernel composed as prelude + body (so no file escapes the validation above).
@@ -76,13 +74,7 @@ fn host_structs_match_shader_layout() {
         assert!(seen >= 5, "{name}: only {seen} host structs found in the shader");
     }
     // Shader capacity constants agree with the host's.
-    for (c, v) in [
-        ("MAX_NODES", gpu::sor::MAX_NODES),
-        ("MAX_NT", gpu::sor::MAX_NT),
-        ("MAX_NZ", gpu::sor::MAX_NZ),
-        ("MAX_ON", gpu::sor::MAX_ORIFICE_NODES),
-        ("CHECK", gpu::sor::CHECK_EVERY),
-    ] {
+    for (c, v) in [("MAX_NODES", gpu::sor::MAX_NODES), ("MAX_NT", gpu::sor::MAX_NT), ("MAX_NZ", gpu::sor::MAX_NZ), ("MAX_ON", gpu::sor::MAX_ORIFICE_NODES), ("CHECK", gpu::sor::CHECK_EVERY)] {
         assert!(gpu::sor::SOURCE.contains(&format!("const {c}: u32 = {v}u;")), "shader constant {c} ≠ {v}");
     }
 }
@@ -175,13 +167,7 @@ fn random_cases(n: usize, seed: u64) -> Vec<Case> {
             let n_or = 1 + i % 3;
             let mut orifices = vec![];
             for o in 0..n_or {
-                orifices.push(Orifice {
-                    angle_deg: (rng.range(0.0, 40.0) + 120.0 * o as f64) % 360.0,
-                    z_m: l * rng.range(0.35, 0.65),
-                    diameter_m: d,
-                    length_m: rng.range(0.01, 0.04),
-                    channel: o % 2,
-                });
+                orifices.push(Orifice { angle_deg: (rng.range(0.0, 40.0) + 120.0 * o as f64) % 360.0, z_m: l * rng.range(0.35, 0.65), diameter_m: d, length_m: rng.range(0.01, 0.04), channel: o % 2 });
             }
             let bearing = Bearing { radius_m: r, width_m: l, clearance_m: c, viscosity_pa_s: rng.range(0.005, 0.05), orifices };
             bearing.validate().unwrap();
@@ -198,11 +184,7 @@ fn random_cases(n: usize, seed: u64) -> Vec<Case> {
 }
 
 fn problems(cases: &[Case]) -> Vec<FilmProblem<'_>> {
-    cases
-        .iter()
-        .enumerate()
-        .map(|(i, c)| FilmProblem { slot: i, bearing: &c.bearing, grid: &c.grid, options: &c.opts, state: c.state, p_inj_pa: &c.p_inj })
-        .collect()
+    cases.iter().enumerate().map(|(i, c)| FilmProblem { slot: i, bearing: &c.bearing, grid: &c.grid, options: &c.opts, state: c.state, p_inj_pa: &c.p_inj }).collect()
 }
 
 /// Compares a GPU result with the f64 reference; returns the worst scaled deviation.
@@ -353,7 +335,7 @@ fn repeated_slot_and_large_batch_dispatch() {
 /// CPU path: lowest h_min and highest p_max within 1 %.
 #[test]
 fn coupled_engine_cycle_gpu_matches_cpu_within_1pct() {
-    use oilfilm::cycle::{run_cycle, CycleSettings};
+    use oilfilm::cycle::{CycleSettings, run_cycle};
     use oilfilm::loads::CylinderPressure;
     use oilfilm::mechanism::SliderCrank;
     let Some(mut g) = gpu_backend(SolverParams::default(), "coupled_engine_cycle_gpu_matches_cpu_within_1pct") else { return };
@@ -367,9 +349,7 @@ fn coupled_engine_cycle_gpu_matches_cpu_within_1pct() {
     // between two film backends on the same discrete problem.
     let settings = CycleSettings { steps_per_cycle: 180, max_cycles: 3, periodic_tol: 0.5, ..Default::default() };
     let run = |be: &mut Box<dyn FilmBackend>| {
-        let mut film = |_deg: f64, s: &JournalState| {
-            be.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap()
-        };
+        let mut film = |_deg: f64, s: &JournalState| be.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap();
         run_cycle(&mech, &p, 3000.0, &mut film, &settings, b.clearance_m).unwrap()
     };
     let rg = run(&mut g);
@@ -389,7 +369,7 @@ fn coupled_engine_cycle_gpu_matches_cpu_within_1pct() {
 /// checked by `random_batch_with_injection_matches_cpu`; kept small for the software adapter.)
 #[test]
 fn lockstep_sweep_on_gpu_matches_cpu_within_1pct() {
-    use oilfilm::run::{cases, run_case, CaseOutcome};
+    use oilfilm::run::{CaseOutcome, cases, run_case};
     let Some(mut g) = gpu_backend(SolverParams::default(), "lockstep_sweep_on_gpu_matches_cpu_within_1pct") else { return };
     let text = common::engine_head("gpu_lockstep", "[2400, 3000]")
         + r#"grid = "40x9"

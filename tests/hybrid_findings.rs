@@ -90,7 +90,7 @@ layouts = [ {{ name = "a", angles_deg = [180] }} ]
 rules = [ {{ kind = "preset", name = "R1", p_high_mpa = 10, p_low_mpa = 5 }} ]
 injector = {{ model = "piezo" }}
 "#
-        )
+            )
     };
     // (lowest h_min, P_inj trace of the final cycle at every 10°)
     let mut runs = vec![];
@@ -106,11 +106,13 @@ injector = {{ model = "piezo" }}
         runs.push((col(&s, "h_min_um")[0], trace));
     }
     let diff = |a: &Vec<(f64, f64)>, b: &Vec<(f64, f64)>| -> f64 {
-        
-        a.iter().zip(b).map(|(x, y)| {
-            assert!((x.0 - y.0).abs() < 1e-9, "sample angles differ: {} vs {}", x.0, y.0);
-            (x.1 - y.1).abs()
-        }).fold(0.0, f64::max)
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| {
+                assert!((x.0 - y.0).abs() < 1e-9, "sample angles differ: {} vs {}", x.0, y.0);
+                (x.1 - y.1).abs()
+            })
+            .fold(0.0, f64::max)
     };
     let d1 = diff(&runs[0].1, &runs[1].1);
     let d2 = diff(&runs[1].1, &runs[2].1);

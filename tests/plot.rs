@@ -1,8 +1,8 @@
 //! `oilfilm plot` and `oilfilm report`: every plot kind renders an image of the requested
 //! size from the results of a tiny study run here; bad requests fail with a clear message.
-use oilfilm::plot::{candidate_orifices, hybrid_orifice_marks, place_labels, plot, render_pressure_field, render_sweep, LabelBox, OrificeMark, PlotError, PlotKind, PlotRequest, NO_FIELDS};
-use oilfilm::plot::{format_number, robust_range, sweep_layout, SweepLayout};
-use oilfilm::results::{to_frame, write_parquet, Row};
+use oilfilm::plot::{LabelBox, NO_FIELDS, OrificeMark, PlotError, PlotKind, PlotRequest, candidate_orifices, hybrid_orifice_marks, place_labels, plot, render_pressure_field, render_sweep};
+use oilfilm::plot::{SweepLayout, format_number, robust_range, sweep_layout};
+use oilfilm::results::{Row, to_frame, write_parquet};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
@@ -226,7 +226,13 @@ fn synthetic_sweep_dir() -> PathBuf {
     let mut summary = vec![];
     let mut ts = vec![];
     for id in 0..12usize {
-        let layout = if id == 0 { "conventional" } else if id % 2 == 0 { "row_a" } else { "row_b" };
+        let layout = if id == 0 {
+            "conventional"
+        } else if id % 2 == 0 {
+            "row_a"
+        } else {
+            "row_b"
+        };
         let angle = 30.0 * id as f64;
         let saving = if id == 0 { 0.0 } else { 40.0 * (angle.to_radians() * 0.5).sin() + id as f64 };
         let h = 3.0 + 0.25 * id as f64 - 0.01 * saving;
@@ -313,7 +319,12 @@ fn sweep_renderer_from_a_data_frame() {
     for i in 0..20usize {
         let mut r = Row::new();
         let x = i as f64;
-        r.set("candidate_id", i).set("label", format!("c{i}")).set("status", "ok").set("h_min_um", 2.0 + (x * 0.7).sin() + 0.1 * x).set("power_saving_w", 30.0 * (x * 0.3).cos().abs()).set("injection_pressure_mpa", 2.0 + x);
+        r.set("candidate_id", i)
+            .set("label", format!("c{i}"))
+            .set("status", "ok")
+            .set("h_min_um", 2.0 + (x * 0.7).sin() + 0.1 * x)
+            .set("power_saving_w", 30.0 * (x * 0.3).cos().abs())
+            .set("injection_pressure_mpa", 2.0 + x);
         rows.push(r);
     }
     let df = to_frame(&rows).unwrap();
@@ -334,11 +345,7 @@ fn sweep_renderer_from_a_data_frame() {
 fn reduced_ice_injector() -> String {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/studies/ice_injector.toml");
     let mut text = std::fs::read_to_string(path).unwrap();
-    for (from, to) in [
-        ("grid = \"90x21\"", "grid = \"40x9\""),
-        ("steps_per_cycle = 720", "steps_per_cycle = 360\nperiodic_tol = 0.01"),
-        ("  { name = \"a\", angles_deg = [180] },\n", ""),
-    ] {
+    for (from, to) in [("grid = \"90x21\"", "grid = \"40x9\""), ("steps_per_cycle = 720", "steps_per_cycle = 360\nperiodic_tol = 0.01"), ("  { name = \"a\", angles_deg = [180] },\n", "")] {
         assert!(text.contains(from), "studies/ice_injector.toml no longer contains {from:?}");
         text = text.replacen(from, to, 1);
     }
@@ -396,7 +403,9 @@ fn injector_plot_of_a_real_coupled_run_has_one_series_per_row() {
     // axes that carry their units.
     let f = plot(dir, &request(PlotKind::Injector, &[piezo], out.join("inj.svg"), 900, 1000)).unwrap();
     let svg = std::fs::read_to_string(&f).unwrap();
-    for t in ["orifice row 0 (Θ = 180°)", "orifice row 1 (Θ = 225°)", "needle lift x_iv, µm", "piezo stroke x_pz, µm", "injection pressure P_inj, MPa", "injection flow Q_inj, l/min", "crank angle θc, °"] {
+    for t in
+        ["orifice row 0 (Θ = 180°)", "orifice row 1 (Θ = 225°)", "needle lift x_iv, µm", "piezo stroke x_pz, µm", "injection pressure P_inj, MPa", "injection flow Q_inj, l/min", "crank angle θc, °"]
+    {
         assert!(svg.contains(t), "injector SVG lacks {t:?}");
     }
     // The needle lift reaches its 300 µm stop in this run: the needle panel's ticks span it.
@@ -647,7 +656,12 @@ fn sweep_legends_stay_off_the_data_and_outliers_sit_on_the_axis_edge() {
     let mut rows = vec![];
     for i in 0..20usize {
         let mut r = Row::new();
-        r.set("candidate_id", i).set("label", format!("c{i}")).set("status", "ok").set("h_min_um", 2.0 + 0.1 * i as f64).set("power_saving_w", 30.0 * (i as f64 * 0.3).cos().abs()).set("p_mpa", i as f64);
+        r.set("candidate_id", i)
+            .set("label", format!("c{i}"))
+            .set("status", "ok")
+            .set("h_min_um", 2.0 + 0.1 * i as f64)
+            .set("power_saving_w", 30.0 * (i as f64 * 0.3).cos().abs())
+            .set("p_mpa", i as f64);
         rows.push(r);
     }
     let l = sweep_layout(&to_frame(&rows).unwrap(), "p_mpa", "smooth", 1200, 800).unwrap();

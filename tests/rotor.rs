@@ -2,10 +2,7 @@
 //! Each test states its tolerance and why.
 
 use nalgebra::{DMatrix, SymmetricEigen};
-use oilfilm::rotor::{
-    dof_index, DiskSpec, Dof, LinearBearing, Rotor, RotorSpec, ShaftSection, Supports, Whirl,
-    THESIS_SPEED_RAD_S,
-};
+use oilfilm::rotor::{DiskSpec, Dof, LinearBearing, Rotor, RotorSpec, ShaftSection, Supports, THESIS_SPEED_RAD_S, Whirl, dof_index};
 use proptest::prelude::*;
 use std::f64::consts::PI;
 
@@ -13,15 +10,7 @@ const E: f64 = 210e9;
 const RHO: f64 = 7850.0;
 
 fn section(length_m: f64, d_m: f64, rho: f64, shear: bool, elements: usize) -> ShaftSection {
-    ShaftSection {
-        length_m,
-        outer_diameter_m: d_m,
-        inner_diameter_m: 0.0,
-        youngs_modulus_pa: E,
-        density_kg_m3: rho,
-        shear_modulus_pa: shear.then_some(80.8e9),
-        elements,
-    }
+    ShaftSection { length_m, outer_diameter_m: d_m, inner_diameter_m: 0.0, youngs_modulus_pa: E, density_kg_m3: rho, shear_modulus_pa: shear.then_some(80.8e9), elements }
 }
 
 fn spec(sections: Vec<ShaftSection>, disks: Vec<DiskSpec>) -> RotorSpec {
@@ -70,10 +59,7 @@ fn pinned_pinned_beam_via_stiff_springs() {
     let (ei, rhoa) = ei_rhoa(d, RHO);
     let k = 1e6 * 48.0 * ei / l.powi(3);
     let last = r.n_nodes() - 1;
-    let sup = Supports {
-        bearings: vec![LinearBearing::isotropic(0, k, 0.0), LinearBearing::isotropic(last, k, 0.0)],
-        fixed_dofs: vec![],
-    };
+    let sup = Supports { bearings: vec![LinearBearing::isotropic(0, k, 0.0), LinearBearing::isotropic(last, k, 0.0)], fixed_dofs: vec![] };
     let f = r.natural_frequencies_hz(&sup).unwrap();
     for n in 1..=3 {
         let fe = (n as f64 * PI / l).powi(2) / (2.0 * PI) * (ei / rhoa).sqrt();
@@ -85,15 +71,7 @@ fn pinned_pinned_beam_via_stiff_springs() {
         }
     }
     // Same with the ends clamped in x, y by eliminated DOFs: identical within 1e-5.
-    let fixed = Supports {
-        bearings: vec![],
-        fixed_dofs: vec![
-            dof_index(0, Dof::X),
-            dof_index(0, Dof::Y),
-            dof_index(last, Dof::X),
-            dof_index(last, Dof::Y),
-        ],
-    };
+    let fixed = Supports { bearings: vec![], fixed_dofs: vec![dof_index(0, Dof::X), dof_index(0, Dof::Y), dof_index(last, Dof::X), dof_index(last, Dof::Y)] };
     let g = r.natural_frequencies_hz(&fixed).unwrap();
     for i in 0..6 {
         assert!(((g[i] - f[i]) / g[i]).abs() < 1e-5, "{} vs {}", g[i], f[i]);
@@ -109,15 +87,7 @@ fn jeffcott(mass_ratio: f64) -> (Rotor, Supports, f64) {
     let disk = DiskSpec { position_m: l / 2.0, mass_kg: m, polar_inertia_kg_m2: 0.1, diametral_inertia_kg_m2: 0.05 };
     let r = Rotor::new(spec(vec![section(l, d, rho, false, 2)], vec![disk])).unwrap();
     let last = r.n_nodes() - 1;
-    let sup = Supports {
-        bearings: vec![],
-        fixed_dofs: vec![
-            dof_index(0, Dof::X),
-            dof_index(0, Dof::Y),
-            dof_index(last, Dof::X),
-            dof_index(last, Dof::Y),
-        ],
-    };
+    let sup = Supports { bearings: vec![], fixed_dofs: vec![dof_index(0, Dof::X), dof_index(0, Dof::Y), dof_index(last, Dof::X), dof_index(last, Dof::Y)] };
     let (ei, _) = ei_rhoa(d, RHO);
     let w = (48.0 * ei / (m * l.powi(3))).sqrt();
     (r, sup, w / (2.0 * PI))
@@ -197,10 +167,7 @@ fn gyroscopic_splitting_cantilever_disk() {
             let f: Vec<f64> = modes.iter().map(|m| m.frequency_hz).collect();
             (vec![f[0], f[2]], vec![f[1], f[3]])
         } else {
-            (
-                modes.iter().filter(|m| m.direction == Whirl::Forward).map(|m| m.frequency_hz).collect(),
-                modes.iter().filter(|m| m.direction == Whirl::Backward).map(|m| m.frequency_hz).collect(),
-            )
+            (modes.iter().filter(|m| m.direction == Whirl::Forward).map(|m| m.frequency_hz).collect(), modes.iter().filter(|m| m.direction == Whirl::Backward).map(|m| m.frequency_hz).collect())
         };
         println!("Ω = {omega:6.0} rad/s: forward FE {fwd:.4?} CF {fwd_cf:.4?} | backward FE {bwd:.4?} CF {bwd_cf:.4?}");
         assert_eq!(fwd.len(), 2);
@@ -280,14 +247,10 @@ proptest! {
 #[test]
 fn thesis_compressor_frequencies() {
     let r = Rotor::thesis_compressor();
-    println!("compressor: {} nodes, {} DOF, mass {:.4} kg, bearings at nodes {:?}, crank DOFs {:?}",
-        r.n_nodes(), r.ndof(), r.total_mass_kg(), r.bearing_nodes(), r.crank_dofs());
+    println!("compressor: {} nodes, {} DOF, mass {:.4} kg, bearings at nodes {:?}, crank DOFs {:?}", r.n_nodes(), r.ndof(), r.total_mass_kg(), r.bearing_nodes(), r.crank_dofs());
     let ff = r.natural_frequencies_hz(&Supports::free()).unwrap();
     println!("free-free (Hz): {:.1?}", &ff[..12]);
-    let supported = |k: f64| Supports {
-        bearings: r.bearing_nodes().iter().map(|&n| LinearBearing::isotropic(n, k, 0.0)).collect(),
-        fixed_dofs: vec![],
-    };
+    let supported = |k: f64| Supports { bearings: r.bearing_nodes().iter().map(|&n| LinearBearing::isotropic(n, k, 0.0)).collect(), fixed_dofs: vec![] };
     for k in [1e6, 1e7, 5e7, 1e8, 4e8, 1e9, 1e11] {
         let f = r.natural_frequencies_hz(&supported(k)).unwrap();
         println!("k = {k:.0e} N/m: f (Hz) = {:.1?}", [f[0], f[2], f[4], f[6]]);
@@ -303,8 +266,7 @@ fn thesis_compressor_frequencies() {
     let f = r.natural_frequencies_hz(&supported(k1050)).unwrap();
     println!("k for f1 = 1050 Hz: {k1050:.3e} N/m → f = {:.1?} Hz (J2: 1050, 6810)", [f[0], f[2], f[4]]);
     let modes = r.whirl_modes(&supported(5e7), THESIS_SPEED_RAD_S).unwrap();
-    println!("whirl at 312 rad/s, k = 5e7 N/m: {:?}",
-        modes.iter().take(6).map(|m| (format!("{:.1}", m.frequency_hz), m.direction)).collect::<Vec<_>>());
+    println!("whirl at 312 rad/s, k = 5e7 N/m: {:?}", modes.iter().take(6).map(|m| (format!("{:.1}", m.frequency_hz), m.direction)).collect::<Vec<_>>());
 
     // Isotropic supports → circular whirl: the first two pairs are each one forward and
     // one backward mode, and the gyroscopic rotor-tilt pair splits (forward above).
@@ -320,10 +282,7 @@ fn thesis_compressor_frequencies() {
     s.disks[0].polar_inertia_kg_m2 = 0.0;
     let rp = Rotor::new(s).unwrap();
     for k in [5e7, 7e7, 1.2e8] {
-        let sup = Supports {
-            bearings: rp.bearing_nodes().iter().map(|&n| LinearBearing::isotropic(n, k, 0.0)).collect(),
-            fixed_dofs: vec![],
-        };
+        let sup = Supports { bearings: rp.bearing_nodes().iter().map(|&n| LinearBearing::isotropic(n, k, 0.0)).collect(), fixed_dofs: vec![] };
         let f = rp.natural_frequencies_hz(&sup).unwrap();
         println!("point-mass rotor, k = {k:.1e} N/m: f (Hz) = {:.1?} (J2: 1050, 6810)", [f[0], f[2], f[4]]);
     }
@@ -334,14 +293,10 @@ fn thesis_compressor_frequencies() {
         sec.elements = 1;
     }
     let r4 = Rotor::new(s4).unwrap();
-    let sup4 = Supports {
-        bearings: r4.bearing_nodes().iter().map(|&n| LinearBearing::isotropic(n, 5e7, 0.0)).collect(),
-        fixed_dofs: vec![],
-    };
+    let sup4 = Supports { bearings: r4.bearing_nodes().iter().map(|&n| LinearBearing::isotropic(n, 5e7, 0.0)).collect(), fixed_dofs: vec![] };
     let f4 = r4.natural_frequencies_hz(&sup4).unwrap();
     println!("4 elements, k = 5e7 N/m: f (Hz) = {:.1?}", [f4[0], f4[2], f4[4]]);
 
     let f_nom = r.natural_frequencies_hz(&supported(5e7)).unwrap();
     assert!(f_nom[0] > 525.0 && f_nom[0] < 2100.0, "f1 = {}", f_nom[0]);
 }
-

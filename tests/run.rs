@@ -29,16 +29,30 @@ fn run_writes_summary_and_timeseries_parquet() {
     let out = run_study(STUDY, "run");
     let s = read(&out.join("summary.parquet"));
     assert_eq!(s.height(), 2);
-    for c in ["candidate_id", "label", "speed_rpm", "status", "error", "h_min_um", "h_min_crank_deg", "p_max_mpa", "p_max_crank_deg",
-              "film_force_max_n", "friction_power_w", "vrms_mm_s", "cycles", "film_solves", "wall_s"] {
+    for c in [
+        "candidate_id",
+        "label",
+        "speed_rpm",
+        "status",
+        "error",
+        "h_min_um",
+        "h_min_crank_deg",
+        "p_max_mpa",
+        "p_max_crank_deg",
+        "film_force_max_n",
+        "friction_power_w",
+        "vrms_mm_s",
+        "cycles",
+        "film_solves",
+        "wall_s",
+    ] {
         assert!(s.column(c).is_ok(), "summary lacks {c}");
     }
     let status = s.column("status").unwrap().str().unwrap().get(0).unwrap().to_string();
     assert_eq!(status, "ok", "{s}");
     let t = read(&out.join("timeseries.parquet"));
     assert_eq!(t.height(), 2 * 360);
-    for c in ["candidate_id", "crank_deg", "x_um", "y_um", "eccentricity_ratio", "attitude_deg", "h_min_um", "p_max_mpa",
-              "film_force_x_n", "film_force_y_n", "film_force_n", "friction_power_w"] {
+    for c in ["candidate_id", "crank_deg", "x_um", "y_um", "eccentricity_ratio", "attitude_deg", "h_min_um", "p_max_mpa", "film_force_x_n", "film_force_y_n", "film_force_n", "friction_power_w"] {
         assert!(t.column(c).is_ok(), "timeseries lacks {c}");
     }
     let crank = t.column("crank_deg").unwrap().f64().unwrap();

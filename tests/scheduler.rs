@@ -1,10 +1,10 @@
 //! The lockstep scheduler (`src/run/lockstep.rs`): candidates batched onto one backend give
 //! exactly the numbers of candidates run one by one with backends of their own, whatever
 //! the batch size; failures stay with their candidate; the GPU path runs a sweep in lockstep.
-use oilfilm::backend::{make_backend, SolverKind, SolverParams};
-use oilfilm::run::{cases, run_all, run_case, uses_lockstep, CaseOutcome};
-use oilfilm::run::lockstep::run_lockstep;
+use oilfilm::backend::{SolverKind, SolverParams, make_backend};
 use oilfilm::run::Plan as Study;
+use oilfilm::run::lockstep::run_lockstep;
+use oilfilm::run::{CaseOutcome, cases, run_all, run_case, uses_lockstep};
 
 mod common;
 
@@ -25,7 +25,7 @@ orifice_length_m = 25e-3
 layouts = [ {{ name = "a", angles_deg = [180] }}, {{ name = "f", angles_deg = [180, 225] }} ]
 rules = [ {{ kind = "preset", name = "R1", p_high_mpa = 10, p_low_mpa = 5 }}, {{ kind = "preset", name = "R4", p_high_mpa = 8 }} ]
 "#
-    );
+        );
     Study::from_str_named(&text, "lockstep.toml").unwrap()
 }
 
@@ -96,9 +96,12 @@ fn schedule_setting_selects_lockstep_and_run_all_matches() {
     for (x, y) in a.iter().zip(&b) {
         assert!(x.result == y.result, "{}", x.case.label);
     }
-    let e = Study::from_str_named("[study]\nname='x'\n[machine]\npreset='engine'\nspeed_rpm=3000\n[bearing]\nradius_m=0.03\nwidth_m=0.045\nclearance_m=30e-6\nviscosity_pa_s=0.005\n[film]\nlockstep_batch = 0\n", "bad.toml")
-        .unwrap_err()
-        .to_string();
+    let e = Study::from_str_named(
+        "[study]\nname='x'\n[machine]\npreset='engine'\nspeed_rpm=3000\n[bearing]\nradius_m=0.03\nwidth_m=0.045\nclearance_m=30e-6\nviscosity_pa_s=0.005\n[film]\nlockstep_batch = 0\n",
+        "bad.toml",
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("film.lockstep_batch") && e.contains("0") && e.contains("1 ≤ lockstep_batch"), "{e}");
 }
 

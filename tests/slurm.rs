@@ -71,13 +71,8 @@ fn slurm_job_array_sweep_merges_to_the_local_ranking() {
     let bin = env!("CARGO_BIN_EXE_oilfilm");
 
     // The array and the merge job, as deploy/slurm/submit.sh submits them.
-    let sub = Command::new("bash")
-        .arg(root().join("deploy/slurm/submit.sh"))
-        .args(["3", study.to_str().unwrap(), out.to_str().unwrap()])
-        .env("SLURM_CONF", &conf)
-        .env("OILFILM", bin)
-        .output()
-        .unwrap();
+    let sub =
+        Command::new("bash").arg(root().join("deploy/slurm/submit.sh")).args(["3", study.to_str().unwrap(), out.to_str().unwrap()]).env("SLURM_CONF", &conf).env("OILFILM", bin).output().unwrap();
     assert!(sub.status.success(), "sbatch failed: {}{}", String::from_utf8_lossy(&sub.stderr), logs(&cdir));
     let ids = String::from_utf8_lossy(&sub.stdout).trim().to_string();
     let (array, merge) = ids.split_once(' ').unwrap_or_else(|| panic!("submit.sh printed '{ids}'"));

@@ -107,7 +107,12 @@ fn bench_case_sweeps() {
         println!("{cav:?}: one sweep {:.2} µs (reference {:.2} µs)", 1e6 * sweep_new, 1e6 * sweep_ref);
         println!(
             "{cav:?}: warm {warm} sweeps, cold {} sweeps, ω {:.4}; warm solve {:.1} µs (reference {:.1} µs, ×{:.2}), assemble {:.1} µs",
-            cold.iterations, cold.omega, 1e6 * dt_new, 1e6 * dt_ref, dt_ref / dt_new, 1e6 * dt_asm
+            cold.iterations,
+            cold.omega,
+            1e6 * dt_new,
+            1e6 * dt_ref,
+            dt_ref / dt_new,
+            1e6 * dt_asm
         );
     }
 }
@@ -128,17 +133,50 @@ fn sweep_loop() {
     let mut p0 = vec![0.0; g.len()];
     sor_solve_reference(&Stencil::assemble(&b, &g, &o, &s1, &[]).unwrap(), &mut p0, &prm).unwrap();
     let fixed = SolverParams { tolerance: 0.0, max_iterations: 100, omega: None };
-    let min_time = |f: &dyn Fn()| (0..400).map(|_| { let t = std::time::Instant::now(); f(); t.elapsed().as_secs_f64() }).fold(f64::INFINITY, f64::min);
-    let sweep_new = min_time(&|| { let mut p = p0.clone(); let _ = std::hint::black_box(sor_solve(&st, &mut p, &fixed)); }) / 100.0;
-    let sweep_ref = min_time(&|| { let mut p = p0.clone(); let _ = std::hint::black_box(sor_solve_reference(&st, &mut p, &fixed)); }) / 100.0;
-    let warm_new = min_time(&|| { let mut p = p0.clone(); let s = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap(); let _ = std::hint::black_box(sor_solve(&s, &mut p, &prm)); });
-    let warm_ref = min_time(&|| { let mut p = p0.clone(); let s = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap(); std::hint::black_box(sor_solve_reference(&s, &mut p, &prm).unwrap()); });
+    let min_time = |f: &dyn Fn()| {
+        (0..400)
+            .map(|_| {
+                let t = std::time::Instant::now();
+                f();
+                t.elapsed().as_secs_f64()
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let sweep_new = min_time(&|| {
+        let mut p = p0.clone();
+        let _ = std::hint::black_box(sor_solve(&st, &mut p, &fixed));
+    }) / 100.0;
+    let sweep_ref = min_time(&|| {
+        let mut p = p0.clone();
+        let _ = std::hint::black_box(sor_solve_reference(&st, &mut p, &fixed));
+    }) / 100.0;
+    let warm_new = min_time(&|| {
+        let mut p = p0.clone();
+        let s = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap();
+        let _ = std::hint::black_box(sor_solve(&s, &mut p, &prm));
+    });
+    let warm_ref = min_time(&|| {
+        let mut p = p0.clone();
+        let s = Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap();
+        std::hint::black_box(sor_solve_reference(&s, &mut p, &prm).unwrap());
+    });
     let one = SolverParams { tolerance: 0.0, max_iterations: 1, omega: None };
-    let setup = min_time(&|| { let mut p = p0.clone(); let _ = std::hint::black_box(sor_solve(&st, &mut p, &one)); });
+    let setup = min_time(&|| {
+        let mut p = p0.clone();
+        let _ = std::hint::black_box(sor_solve(&st, &mut p, &one));
+    });
     println!("setup + 1 sweep: {:.2} µs", 1e6 * setup);
-    let asm = min_time(&|| { std::hint::black_box(Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap()); });
-    println!("{cav:?} (min of 400): sweep {:.3} µs (reference {:.3}); warm solve incl. assemble {:.1} µs (reference {:.1}); assemble {:.1} µs",
-        1e6 * sweep_new, 1e6 * sweep_ref, 1e6 * warm_new, 1e6 * warm_ref, 1e6 * asm);
+    let asm = min_time(&|| {
+        std::hint::black_box(Stencil::assemble(&b, &g, &o, &s2, &[]).unwrap());
+    });
+    println!(
+        "{cav:?} (min of 400): sweep {:.3} µs (reference {:.3}); warm solve incl. assemble {:.1} µs (reference {:.1}); assemble {:.1} µs",
+        1e6 * sweep_new,
+        1e6 * sweep_ref,
+        1e6 * warm_new,
+        1e6 * warm_ref,
+        1e6 * asm
+    );
 }
 
 /// ω scan: sweeps of cold and warm (0.1 % ε step) solves against ω, and `auto_omega`.
@@ -168,7 +206,9 @@ fn omega_scan() {
                 let (bw, bww) = best(true);
                 println!(
                     "L/D {ld:4} ε {eps:3} {:8}: auto ω {auto:.3} cold {:4} warm {:3} | best cold {bc:4} @ {bcw:.3}, best warm {bw:3} @ {bww:.3}",
-                    format!("{cav:?}"), count(auto, false), count(auto, true)
+                    format!("{cav:?}"),
+                    count(auto, false),
+                    count(auto, true)
                 );
             }
         }

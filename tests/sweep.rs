@@ -93,7 +93,13 @@ fn killed_sweep_resumes_to_the_uninterrupted_result() {
     let rank: Vec<Option<i64>> = rs.column("rank").unwrap().i64().unwrap().iter().collect();
     // Failed rows have NaN savings (and no rank): the best is among the finite ones.
     // Ties (the two baselines save 0 W) go to the lower candidate_id.
-    let best = (0..N).filter(|&i| ps[i].is_finite()).fold(None, |b: Option<usize>, i| match b { Some(j) if ps[j] >= ps[i] => Some(j), _ => Some(i) }).unwrap();
+    let best = (0..N)
+        .filter(|&i| ps[i].is_finite())
+        .fold(None, |b: Option<usize>, i| match b {
+            Some(j) if ps[j] >= ps[i] => Some(j),
+            _ => Some(i),
+        })
+        .unwrap();
     assert_eq!(rank[best], Some(1), "{rs}");
     assert_eq!(rs.column("backend").unwrap().str().unwrap().get(0), Some("cpu-sor"));
 

@@ -13,9 +13,9 @@
 //! faer runs sequentially here (global parallelism set to `Seq`): batches are
 //! parallelised across grids, and a sequential factorisation is deterministic.
 
-use super::{FilmBackend, FilmProblem, Fields, SolverParams};
+use super::{Fields, FilmBackend, FilmProblem, SolverParams};
 use crate::cavitation::Cavitation;
-use crate::film::{integrate, FilmResult};
+use crate::film::{FilmResult, integrate};
 use crate::reynolds::{FilmError, Stencil};
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
@@ -184,8 +184,7 @@ impl FilmBackend for LuBackend {
     }
 
     fn solve_batch(&mut self, batch: &[FilmProblem<'_>]) -> Vec<Result<FilmResult, FilmError>> {
-        let pats: Vec<Result<Arc<Pattern>, FilmError>> =
-            batch.iter().map(|pb| self.pattern(pb.grid.n_theta(), pb.grid.n_z())).collect();
+        let pats: Vec<Result<Arc<Pattern>, FilmError>> = batch.iter().map(|pb| self.pattern(pb.grid.n_theta(), pb.grid.n_z())).collect();
         let params = self.params;
         let out: Vec<Result<(FilmResult, Vec<f64>), FilmError>> = batch
             .par_iter()

@@ -7,9 +7,9 @@
 //! Slots are independent, so results never depend on how a batch is split over threads.
 
 pub mod gpu;
+pub mod handle;
 pub mod lu;
 pub mod sor;
-pub mod handle;
 pub use handle::{CaseFilm, OwnBackend};
 
 use crate::bearing::{Bearing, JournalState};

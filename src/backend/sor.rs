@@ -25,9 +25,9 @@
 //! implementation ([`sor_solve_reference`]): the iterates are bit-identical to it (tests/
 //! sor_perf.rs); only the residual differs, by the f32 rounding of aP (~1e-7 relative).
 
-use super::{FilmBackend, FilmProblem, Fields, SolverParams};
+use super::{Fields, FilmBackend, FilmProblem, SolverParams};
 use crate::cavitation::Cavitation;
-use crate::film::{integrate, FilmResult};
+use crate::film::{FilmResult, integrate};
 use crate::reynolds::{FilmError, Stencil};
 use rayon::prelude::*;
 use std::f64::consts::PI;
@@ -210,14 +210,7 @@ impl Half {
     #[inline(always)]
     fn new(s: &Stencil, l: &Layout, q: usize) -> Half {
         let (n, rs, m) = (l.len(), l.rs, l.m);
-        let mut h = Half {
-            inv: AVec::zeros(n),
-            b: AVec::zeros(n),
-            ap: AVec::zeros(n),
-            ae: vec![0.0; rs],
-            aw: vec![0.0; rs],
-            t: vec![0.0; rs],
-        };
+        let mut h = Half { inv: AVec::zeros(n), b: AVec::zeros(n), ap: AVec::zeros(n), ae: vec![0.0; rs], aw: vec![0.0; rs], t: vec![0.0; rs] };
         // Raw per-slot column data of this parity (slot i + q holds j = 2i + q).
         let (mut cae, mut caw, mut csrc) = (vec![0.0; rs], vec![0.0; rs], vec![0.0; rs]);
         for i in 0..m {
@@ -267,20 +260,7 @@ impl Half {
 /// per-lane maxima: vector code.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn relax_rows<const PROJ: bool>(
-    t: &mut [f64],
-    e: &[f64],
-    w: &[f64],
-    n: &[f64],
-    s: &[f64],
-    inv: &[f64],
-    b: &[f64],
-    ap: &[f32],
-    h: &Half,
-    rows: &[[f64; 3]],
-    omega: f64,
-    acc: &mut [f64; LANES],
-) {
+fn relax_rows<const PROJ: bool>(t: &mut [f64], e: &[f64], w: &[f64], n: &[f64], s: &[f64], inv: &[f64], b: &[f64], ap: &[f32], h: &Half, rows: &[[f64; 3]], omega: f64, acc: &mut [f64; LANES]) {
     let rs = h.ae.len();
     let len = rows.len() * rs;
     let (t, e, w, n, s, inv, b, ap) = (&mut t[..len], &e[..len], &w[..len], &n[..len], &s[..len], &inv[..len], &b[..len], &ap[..len]);
@@ -595,8 +575,7 @@ impl FilmBackend for SorBackend {
     fn solve_batch(&mut self, batch: &[FilmProblem<'_>]) -> Vec<Result<FilmResult, FilmError>> {
         let warm: Vec<Option<Vec<f64>>> = batch.iter().map(|pb| self.fields.take(pb.slot)).collect();
         let params = self.params;
-        let out: Vec<(Result<FilmResult, FilmError>, Option<Vec<f64>>)> =
-            batch.par_iter().zip(warm.into_par_iter()).map(|(pb, w)| solve_one(pb, w, &params)).collect();
+        let out: Vec<(Result<FilmResult, FilmError>, Option<Vec<f64>>)> = batch.par_iter().zip(warm.into_par_iter()).map(|(pb, w)| solve_one(pb, w, &params)).collect();
         let mut results = Vec::with_capacity(out.len());
         for (pb, (r, f)) in batch.iter().zip(out) {
             if let Some(f) = f {

@@ -51,11 +51,8 @@ mod tests {
     #[test]
     fn design_constraint_agrees_with_expr_eval_on_named_values() {
         let names: Vec<String> = ["a1", "a2", "rule"].map(String::from).to_vec();
-        let points = [
-            [Level::Int(150), Level::Int(180), Level::Str("R1".into())],
-            [Level::Num(150.5), Level::None, Level::Str("R2".into())],
-            [Level::Int(240), Level::Num(200.0), Level::Str("HRC".into())],
-        ];
+        let points =
+            [[Level::Int(150), Level::Int(180), Level::Str("R1".into())], [Level::Num(150.5), Level::None, Level::Str("R2".into())], [Level::Int(240), Level::Num(200.0), Level::Str("HRC".into())]];
         for text in ["a2 >= a1 + 30 or rule == 'R2'", "not a2 == none and -a1 / 2 < -70", "(a1 > 200 || rule != \"R1\") && a2 * 1 <= 200"] {
             let c = Constraint::parse(text, &names).unwrap();
             let by_name = expr::parse(text).unwrap();

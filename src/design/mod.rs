@@ -61,10 +61,10 @@ mod resolve;
 mod samplers;
 mod space;
 
-pub use constraints::Constraint;
-pub use resolve::{resolve, Candidate, ResolvedDesign, MAX_POINTS};
-pub use samplers::{latin_hypercube, sobol, sobol_raw, SplitMix64, SOBOL_MAX_DIMS};
-pub use space::{Level, Param};
 /// The `[sweep]` section and its sampler are file data, defined with the study; so are the
 /// study hashes.
-pub use crate::study::{fnv_hex, machine_key, Sampler, SweepSection};
+pub use crate::study::{Sampler, SweepSection, fnv_hex, machine_key};
+pub use constraints::Constraint;
+pub use resolve::{Candidate, MAX_POINTS, ResolvedDesign, resolve};
+pub use samplers::{SOBOL_MAX_DIMS, SplitMix64, latin_hypercube, sobol, sobol_raw};
+pub use space::{Level, Param};

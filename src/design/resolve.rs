@@ -2,9 +2,9 @@
 //! studies, each parsed and validated as a study of its own.
 
 use super::constraints::Constraint;
-use super::samplers::{latin_hypercube, sobol, SOBOL_MAX_DIMS};
-use super::space::{apply, param_line, parse_param, set_path, sweep_line, Ctx, Level, Levels, Param, Target};
-use crate::study::{machine_key, Sampler, Study, StudyError, SweepSection};
+use super::samplers::{SOBOL_MAX_DIMS, latin_hypercube, sobol};
+use super::space::{Ctx, Level, Levels, Param, Target, apply, param_line, parse_param, set_path, sweep_line};
+use crate::study::{Sampler, Study, StudyError, SweepSection, machine_key};
 use std::sync::Arc;
 
 /// Most points a sampler may produce (before constraints): a factorial over many
@@ -42,7 +42,6 @@ pub struct ResolvedDesign {
     pub candidates: Vec<Candidate>,
 }
 
-
 /// Points of the design (one level per parameter), before constraints.
 fn sample(sw: &SweepSection, params: &[Param], axes: &[Vec<usize>], ctx: &Ctx) -> Result<Vec<Vec<Level>>, StudyError> {
     let level_at = |p: &Param, u: f64| -> Level {
@@ -63,7 +62,12 @@ fn sample(sw: &SweepSection, params: &[Param], axes: &[Vec<usize>], ctx: &Ctx) -
             let counts: Vec<usize> = axes.iter().map(|a| params[a[0]].levels.count().expect("factorial levels are discrete")).collect();
             let total = counts.iter().try_fold(1usize, |acc, &n| acc.checked_mul(n).filter(|&t| t <= MAX_POINTS));
             let Some(total) = total else {
-                return Err(ctx.range(line, "sweep.parameters", format!("{} combinations", counts.iter().map(|n| n.to_string()).collect::<Vec<_>>().join("×")), format!("at most {MAX_POINTS} points")));
+                return Err(ctx.range(
+                    line,
+                    "sweep.parameters",
+                    format!("{} combinations", counts.iter().map(|n| n.to_string()).collect::<Vec<_>>().join("×")),
+                    format!("at most {MAX_POINTS} points"),
+                ));
             };
             let mut out = Vec::with_capacity(total);
             let mut idx = vec![0usize; axes.len()];
@@ -231,9 +235,8 @@ pub fn resolve(base: &Study, text: &str, file: &str) -> Result<ResolvedDesign, S
     for (k, pt) in kept {
         let t = apply(&tree, &params, &pt).map_err(|(i, m)| ctx.err(params[i].line, &format!("sweep.parameters.{}", params[i].name), format!("point {k} ({}): {m}", describe(&pt))))?;
         let key = machine_key(&t);
-        let mut s: Study = toml::Value::Table(t)
-            .try_into()
-            .map_err(|e: toml::de::Error| ctx.err(sweep_line(text, "parameters"), "sweep", format!("point {k} ({}): {}", describe(&pt), e.message())))?;
+        let mut s: Study =
+            toml::Value::Table(t).try_into().map_err(|e: toml::de::Error| ctx.err(sweep_line(text, "parameters"), "sweep", format!("point {k} ({}): {}", describe(&pt), e.message())))?;
         s.validate(text, file).map_err(|e| match e {
             StudyError::Range { field, value, allowed, line, .. } => match params.iter().position(|p| p.writes_field(&field)) {
                 Some(i) => {

@@ -135,12 +135,7 @@ const ALIASES: [(&str, &str); 8] = [
 /// `needle` quoted or starts with `needle =` (the header's line if none does).
 pub(super) fn sweep_line(text: &str, needle: &str) -> usize {
     let start = text.lines().position(|l| l.trim_start().starts_with("[sweep")).unwrap_or(0);
-    text.lines()
-        .enumerate()
-        .skip(start)
-        .find(|(_, l)| is_key_line(l, needle) || l.contains(&format!("\"{needle}\"")))
-        .map(|(i, _)| i + 1)
-        .unwrap_or(start + 1)
+    text.lines().enumerate().skip(start).find(|(_, l)| is_key_line(l, needle) || l.contains(&format!("\"{needle}\""))).map(|(i, _)| i + 1).unwrap_or(start + 1)
 }
 
 /// Line (1-based) where the parameter `key` is assigned in the sweep (0 if not found).
@@ -233,7 +228,10 @@ pub(super) fn parse_param(ctx: &Ctx, name: &str, spec: &toml::Value, sampler: Sa
     };
     let spec: ParamSpec = match spec {
         toml::Value::Array(a) => ParamSpec { values: Some(a.clone()), min: None, max: None, steps: None, step: None, log: false, integer: false },
-        v => v.clone().try_into().map_err(|e: toml::de::Error| ctx.err(line, &field, format!("expected {{ values = [...] }}, {{ min, max, steps }}, {{ min, max, step }} or {{ min, max }}: {}", e.message())))?,
+        v => v
+            .clone()
+            .try_into()
+            .map_err(|e: toml::de::Error| ctx.err(line, &field, format!("expected {{ values = [...] }}, {{ min, max, steps }}, {{ min, max, step }} or {{ min, max }}: {}", e.message())))?,
     };
     let angle = matches!(target, Target::OrificeAngle(_));
     let levels = if let Some(vals) = &spec.values {

@@ -8,8 +8,8 @@ use std::f64::consts::PI;
 
 use super::tr_bdf2::Stepper;
 use super::{
-    circle_area, effective_bulk_modulus_pa, needle_seat_area_m2, nonneg, orifice_flow_m3_s, pos, signed_sqrt_reg, solve_decreasing, stop_force,
-    Injector, InjectorError, InjectorInput, InjectorOutput, SeatAreaLaw,
+    Injector, InjectorError, InjectorInput, InjectorOutput, SeatAreaLaw, circle_area, effective_bulk_modulus_pa, needle_seat_area_m2, nonneg, orifice_flow_m3_s, pos, signed_sqrt_reg,
+    solve_decreasing, stop_force,
 };
 
 // ---------------------------------------------------------------------------------------
@@ -191,19 +191,38 @@ impl MechParams {
     /// `V⁰_cp`, `rtol < 0.1`.
     pub fn validate(&self) -> Result<(), InjectorError> {
         for (f, v) in [
-            ("a_cp_m2", self.a_cp_m2), ("v_cp0_m3", self.v_cp0_m3), ("d_port_m", self.d_port_m),
-            ("port_close_lift_m", self.port_close_lift_m), ("d_cp_dv_m", self.d_cp_dv_m), ("d_dv_ac_m", self.d_dv_ac_m),
-            ("v_dv_m3", self.v_dv_m3), ("v_ac_m3", self.v_ac_m3), ("v_nv_m3", self.v_nv_m3), ("m_s3_kg", self.m_s3_kg),
-            ("a_ns_m2", self.a_ns_m2), ("x_nv_max_m", self.x_nv_max_m), ("k_stop_nv_n_m", self.k_stop_nv_n_m),
-            ("cd", self.cd), ("rho_kg_m3", self.rho_kg_m3), ("dp_transition_pa", self.dp_transition_pa),
-            ("cam_ratio", self.cam_ratio), ("rtol", self.rtol),
+            ("a_cp_m2", self.a_cp_m2),
+            ("v_cp0_m3", self.v_cp0_m3),
+            ("d_port_m", self.d_port_m),
+            ("port_close_lift_m", self.port_close_lift_m),
+            ("d_cp_dv_m", self.d_cp_dv_m),
+            ("d_dv_ac_m", self.d_dv_ac_m),
+            ("v_dv_m3", self.v_dv_m3),
+            ("v_ac_m3", self.v_ac_m3),
+            ("v_nv_m3", self.v_nv_m3),
+            ("m_s3_kg", self.m_s3_kg),
+            ("a_ns_m2", self.a_ns_m2),
+            ("x_nv_max_m", self.x_nv_max_m),
+            ("k_stop_nv_n_m", self.k_stop_nv_n_m),
+            ("cd", self.cd),
+            ("rho_kg_m3", self.rho_kg_m3),
+            ("dp_transition_pa", self.dp_transition_pa),
+            ("cam_ratio", self.cam_ratio),
+            ("rtol", self.rtol),
         ] {
             if f == "port_close_lift_m" && v == f64::INFINITY {
                 continue;
             }
             pos(f, v)?;
         }
-        for (f, v) in [("p_open_dv_pa", self.p_open_dv_pa), ("k_s3_n_m", self.k_s3_n_m), ("x_pl_m", self.x_pl_m), ("c_s3_n_s_m", self.c_s3_n_s_m), ("p_inj_init_pa", self.p_inj_init_pa), ("cam_phase_deg", self.cam_phase_deg.abs())] {
+        for (f, v) in [
+            ("p_open_dv_pa", self.p_open_dv_pa),
+            ("k_s3_n_m", self.k_s3_n_m),
+            ("x_pl_m", self.x_pl_m),
+            ("c_s3_n_s_m", self.c_s3_n_s_m),
+            ("p_inj_init_pa", self.p_inj_init_pa),
+            ("cam_phase_deg", self.cam_phase_deg.abs()),
+        ] {
             nonneg(f, v)?;
         }
         if self.a_nv_m2 <= self.a_ns_m2 || !self.a_nv_m2.is_finite() {
@@ -285,8 +304,7 @@ impl MechanicalInjector {
         // Delivery valve as a check valve (forward flow only), opening above P_op_dv
         // (regularised over dp_t so the right-hand side stays continuous).
         let q_cp_dv = orifice_flow_m3_s(p.cd * circle_area(p.d_cp_dv_m), pcp - pdv, rho, dpt).max(0.0);
-        let q_dv_ac = orifice_flow_m3_s(p.cd * circle_area(p.d_dv_ac_m), pdv - pac, rho, dpt).max(0.0)
-            * ramp01(pdv - p.p_open_dv_pa, dpt);
+        let q_dv_ac = orifice_flow_m3_s(p.cd * circle_area(p.d_dv_ac_m), pdv - pac, rho, dpt).max(0.0) * ramp01(pdv - p.p_open_dv_pa, dpt);
         // Needle seat and bearing orifice, Eq. 4.28.
         let lift = x1.clamp(0.0, p.x_nv_max_m);
         let a_seat = needle_seat_area_m2(lift, p.d_ns_m(), p.theta_ns_deg.to_radians(), p.seat_law);
@@ -393,7 +411,19 @@ impl MechSimpleParams {
     /// > 0 (`port_close_lift_m` may be infinite), a valid cam whose swept volume stays below
     /// `V⁰_cp`, `rtol < 0.1`.
     pub fn validate(&self) -> Result<(), InjectorError> {
-        for (f, v) in [("a_cp_m2", self.a_cp_m2), ("v_cp0_m3", self.v_cp0_m3), ("d_port_m", self.d_port_m), ("d_dv_m", self.d_dv_m), ("v_ac_m3", self.v_ac_m3), ("cd", self.cd), ("a_max_m2", self.a_max_m2), ("rho_kg_m3", self.rho_kg_m3), ("dp_transition_pa", self.dp_transition_pa), ("cam_ratio", self.cam_ratio), ("rtol", self.rtol)] {
+        for (f, v) in [
+            ("a_cp_m2", self.a_cp_m2),
+            ("v_cp0_m3", self.v_cp0_m3),
+            ("d_port_m", self.d_port_m),
+            ("d_dv_m", self.d_dv_m),
+            ("v_ac_m3", self.v_ac_m3),
+            ("cd", self.cd),
+            ("a_max_m2", self.a_max_m2),
+            ("rho_kg_m3", self.rho_kg_m3),
+            ("dp_transition_pa", self.dp_transition_pa),
+            ("cam_ratio", self.cam_ratio),
+            ("rtol", self.rtol),
+        ] {
             pos(f, v)?;
         }
         if !(self.port_close_lift_m > 0.0) {

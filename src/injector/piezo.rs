@@ -7,8 +7,8 @@ use std::f64::consts::PI;
 
 use super::tr_bdf2::Stepper;
 use super::{
-    circle_area, effective_bulk_modulus_pa, needle_seat_area_m2, nonneg, orifice_flow_m3_s, pos, signed_sqrt_reg, solve_decreasing, stop_force,
-    Injector, InjectorError, InjectorInput, InjectorOutput, SeatAreaLaw,
+    Injector, InjectorError, InjectorInput, InjectorOutput, SeatAreaLaw, circle_area, effective_bulk_modulus_pa, needle_seat_area_m2, nonneg, orifice_flow_m3_s, pos, signed_sqrt_reg,
+    solve_decreasing, stop_force,
 };
 
 // ---------------------------------------------------------------------------------------
@@ -149,20 +149,41 @@ impl PiezoParams {
     /// the servo piston's swept volume, `rtol < 0.1`.
     pub fn validate(&self) -> Result<(), InjectorError> {
         for (f, v) in [
-            ("a_pz_m2", self.a_pz_m2), ("l_pz_m", self.l_pz_m), ("n_pz", self.n_pz), ("e_pz_pa", self.e_pz_pa),
-            ("d33_m_v", self.d33_m_v), ("m_s1_kg", self.m_s1_kg), ("m_s2_kg", self.m_s2_kg), ("a_cv_m2", self.a_cv_m2),
-            ("a_ns_m2", self.a_ns_m2), ("a_p_m2", self.a_p_m2), ("rho_kg_m3", self.rho_kg_m3), ("cd", self.cd),
-            ("d_z_m", self.d_z_m), ("d_a_m", self.d_a_m), ("d_cv_seat_m", self.d_cv_seat_m), ("v_cv_m3", self.v_cv_m3),
-            ("v_cc_m3", self.v_cc_m3), ("v_nv_m3", self.v_nv_m3), ("x_nv_max_m", self.x_nv_max_m),
-            ("dp_transition_pa", self.dp_transition_pa), ("k_stop_cv_n_m", self.k_stop_cv_n_m),
-            ("k_stop_nv_n_m", self.k_stop_nv_n_m), ("rtol", self.rtol),
+            ("a_pz_m2", self.a_pz_m2),
+            ("l_pz_m", self.l_pz_m),
+            ("n_pz", self.n_pz),
+            ("e_pz_pa", self.e_pz_pa),
+            ("d33_m_v", self.d33_m_v),
+            ("m_s1_kg", self.m_s1_kg),
+            ("m_s2_kg", self.m_s2_kg),
+            ("a_cv_m2", self.a_cv_m2),
+            ("a_ns_m2", self.a_ns_m2),
+            ("a_p_m2", self.a_p_m2),
+            ("rho_kg_m3", self.rho_kg_m3),
+            ("cd", self.cd),
+            ("d_z_m", self.d_z_m),
+            ("d_a_m", self.d_a_m),
+            ("d_cv_seat_m", self.d_cv_seat_m),
+            ("v_cv_m3", self.v_cv_m3),
+            ("v_cc_m3", self.v_cc_m3),
+            ("v_nv_m3", self.v_nv_m3),
+            ("x_nv_max_m", self.x_nv_max_m),
+            ("dp_transition_pa", self.dp_transition_pa),
+            ("k_stop_cv_n_m", self.k_stop_cv_n_m),
+            ("k_stop_nv_n_m", self.k_stop_nv_n_m),
+            ("rtol", self.rtol),
         ] {
             pos(f, v)?;
         }
         for (f, v) in [
-            ("v_pz_max_v", self.v_pz_max_v), ("eps33_f_m", self.eps33_f_m), ("k_s1_n_m", self.k_s1_n_m),
-            ("k_s2_n_m", self.k_s2_n_m), ("c_s1_n_s_m", self.c_s1_n_s_m), ("c_s2_n_s_m", self.c_s2_n_s_m),
-            ("p_tank_pa", self.p_tank_pa), ("p_inj_init_pa", self.p_inj_init_pa),
+            ("v_pz_max_v", self.v_pz_max_v),
+            ("eps33_f_m", self.eps33_f_m),
+            ("k_s1_n_m", self.k_s1_n_m),
+            ("k_s2_n_m", self.k_s2_n_m),
+            ("c_s1_n_s_m", self.c_s1_n_s_m),
+            ("c_s2_n_s_m", self.c_s2_n_s_m),
+            ("p_tank_pa", self.p_tank_pa),
+            ("p_inj_init_pa", self.p_inj_init_pa),
         ] {
             nonneg(f, v)?;
         }
@@ -322,15 +343,7 @@ pub struct PiezoSimpleParams {
 impl Default for PiezoSimpleParams {
     fn default() -> Self {
         let full = PiezoParams::default();
-        Self {
-            v_iv_m3: full.v_nv_m3,
-            cd: full.cd,
-            a_max_m2: full.seat_area_max_m2(),
-            rho_kg_m3: full.rho_kg_m3,
-            dp_transition_pa: full.dp_transition_pa,
-            rtol: full.rtol,
-            p_inj_init_pa: 0.0,
-        }
+        Self { v_iv_m3: full.v_nv_m3, cd: full.cd, a_max_m2: full.seat_area_max_m2(), rho_kg_m3: full.rho_kg_m3, dp_transition_pa: full.dp_transition_pa, rtol: full.rtol, p_inj_init_pa: 0.0 }
     }
 }
 
@@ -403,15 +416,7 @@ impl Injector for PiezoSimpleInjector {
         };
         let st = self.stepper.advance(input.t_s, dt_s, &mut self.x, &f, &proj)?;
         let pinj = self.x[0];
-        Ok(InjectorOutput {
-            p_inj_pa: pinj,
-            q_inj_m3_s: q_out(pinj),
-            needle_lift_m: 0.0,
-            piezo_disp_m: 0.0,
-            p_control_pa: pinj,
-            substeps: st.accepted,
-            rejected: st.rejected,
-        })
+        Ok(InjectorOutput { p_inj_pa: pinj, q_inj_m3_s: q_out(pinj), needle_lift_m: 0.0, piezo_disp_m: 0.0, p_control_pa: pinj, substeps: st.accepted, rejected: st.rejected })
     }
     fn p_inj_pa(&self) -> f64 {
         self.x[0]

@@ -189,7 +189,6 @@ impl Stepper {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

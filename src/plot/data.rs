@@ -39,11 +39,7 @@ pub(super) fn str_col(df: &DataFrame, table: &str, name: &str) -> Result<Vec<Str
 /// Fails with the columns of `cols` that `table` lacks, naming the plot `kind` that needs them.
 pub(super) fn require(df: &DataFrame, table: &str, kind: &str, cols: &[&str], hint: &str) -> Result<(), PlotError> {
     let missing: Vec<&str> = cols.iter().copied().filter(|c| !has(df, c)).collect();
-    if missing.is_empty() {
-        Ok(())
-    } else {
-        Err(PlotError::MissingColumns { kind: kind.to_string(), table: table.to_string(), missing: missing.join(", "), hint: hint.to_string() })
-    }
+    if missing.is_empty() { Ok(()) } else { Err(PlotError::MissingColumns { kind: kind.to_string(), table: table.to_string(), missing: missing.join(", "), hint: hint.to_string() }) }
 }
 
 /// Numeric summary columns a sweep can put on its x axis (design parameters and results).
@@ -364,10 +360,7 @@ pub struct OrificeMark {
 /// z = āb·L and (1 − āb)·L (āb the land ratio, L the bearing width). Angles in °,
 /// lengths in mm.
 pub fn hybrid_orifice_marks(angles_deg: &[f64], land_ratio: f64, diameter_mm: f64, width_mm: f64) -> Vec<OrificeMark> {
-    angles_deg
-        .iter()
-        .flat_map(|&a| [land_ratio, 1.0 - land_ratio].map(|zr| OrificeMark { theta_deg: a, z_mm: zr * width_mm, diameter_mm }))
-        .collect()
+    angles_deg.iter().flat_map(|&a| [land_ratio, 1.0 - land_ratio].map(|zr| OrificeMark { theta_deg: a, z_mm: zr * width_mm, diameter_mm })).collect()
 }
 
 /// Orifice row angles of a summary's `orifice_angles_deg` cell ("180;225"; empty: none).
@@ -381,9 +374,8 @@ fn parse_angles(cell: &str) -> Result<Vec<f64>, String> {
 /// stands in for the bearing width when the study text is not stored.
 pub(super) fn orifice_marks(summary: &DataFrame, study: Option<&crate::study::Study>, id: i64, width_mm: Option<f64>) -> Result<Vec<OrificeMark>, PlotError> {
     const T: &str = "summary.parquet";
-    let mut out: Vec<OrificeMark> = study
-        .map(|s| s.bearing.orifices.iter().map(|o| OrificeMark { theta_deg: o.angle_deg, z_mm: o.z_m * 1e3, diameter_mm: o.diameter_m * 1e3 }).collect())
-        .unwrap_or_default();
+    let mut out: Vec<OrificeMark> =
+        study.map(|s| s.bearing.orifices.iter().map(|o| OrificeMark { theta_deg: o.angle_deg, z_mm: o.z_m * 1e3, diameter_mm: o.diameter_m * 1e3 }).collect()).unwrap_or_default();
     if !has(summary, "orifice_angles_deg") {
         return Ok(out);
     }

@@ -29,18 +29,7 @@ pub(super) trait Body {
         DB::ErrorType: 'static;
 }
 
-const PALETTE: [(u8, u8, u8); 10] = [
-    (31, 119, 180),
-    (214, 39, 40),
-    (44, 160, 44),
-    (255, 127, 14),
-    (148, 103, 189),
-    (140, 86, 75),
-    (227, 119, 194),
-    (127, 127, 127),
-    (188, 189, 34),
-    (23, 190, 207),
-];
+const PALETTE: [(u8, u8, u8); 10] = [(31, 119, 180), (214, 39, 40), (44, 160, 44), (255, 127, 14), (148, 103, 189), (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)];
 
 /// Colour `i` of the palette (cycling).
 pub(super) fn color(i: usize) -> RGBColor {
@@ -132,7 +121,11 @@ impl Ranged for Axis {
         limit.0 + (t * (limit.1 - limit.0) as f64).round() as i32
     }
     fn key_points<H: plotters::coord::ranged1d::KeyPointHint>(&self, hint: H) -> Vec<f64> {
-        if hint.weight().allow_light_points() { vec![] } else { self.ticks.iter().copied().filter(|t| *t >= self.lo - 1e-9 * (self.hi - self.lo).abs() && *t <= self.hi + 1e-9 * (self.hi - self.lo).abs()).collect() }
+        if hint.weight().allow_light_points() {
+            vec![]
+        } else {
+            self.ticks.iter().copied().filter(|t| *t >= self.lo - 1e-9 * (self.hi - self.lo).abs() && *t <= self.hi + 1e-9 * (self.hi - self.lo).abs()).collect()
+        }
     }
     fn range(&self) -> std::ops::Range<f64> {
         self.lo..self.hi
@@ -317,14 +310,7 @@ pub(super) fn draw_legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::Coor
 where
     DB::ErrorType: 'static,
 {
-    chart
-        .configure_series_labels()
-        .position(pos)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.5))
-        .label_font((FONT, sz.legend))
-        .draw()
-        .map_err(de)
+    chart.configure_series_labels().position(pos).background_style(WHITE.mix(0.85)).border_style(BLACK.mix(0.5)).label_font((FONT, sz.legend)).draw().map_err(de)
 }
 
 /// Fills `root` white, draws `title` on top and `body` in the rest; returns what `body` does.

@@ -1,9 +1,9 @@
 //! The `injector` figure (thesis Fig. 6.34): needle lift, piezo stroke, injection pressure
 //! and flow against the crank angle, one series per orifice row.
 
-use super::data::{injector_columns, study_name, Candidate, Results, Trace};
+use super::data::{Candidate, Results, Trace, injector_columns, study_name};
 use super::figure::Figure;
-use super::series::{crank_panel, trace_line, Line, Panels};
+use super::series::{Line, Panels, crank_panel, trace_line};
 use super::{PlotError, PlotKind};
 
 /// The injector figure of the selected candidates; fails when none of them ran an

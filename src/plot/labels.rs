@@ -49,10 +49,7 @@ pub fn place_labels(anchors: &[(i32, i32)], sizes: &[(i32, i32)], gap: i32, area
             (ax - w / 2, ay - gap - h),
             (ax - w / 2, ay + gap),
         ];
-        let free = tries
-            .into_iter()
-            .map(|(x, y)| LabelBox { x, y, w, h })
-            .find(|b| b.inside(&area) && !placed.iter().chain(obstacles).any(|o| o.intersects(b)));
+        let free = tries.into_iter().map(|(x, y)| LabelBox { x, y, w, h }).find(|b| b.inside(&area) && !placed.iter().chain(obstacles).any(|o| o.intersects(b)));
         if let Some(b) = free {
             placed.push(b);
             out[i] = Some(b);

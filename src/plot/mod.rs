@@ -31,12 +31,12 @@ mod report;
 mod series;
 mod sweep;
 
-pub use data::{candidate_orifices, hybrid_orifice_marks, ranked, Candidate, OrificeMark, Results};
-pub use figure::{robust_range, RobustRange, OUTLIER_FENCE_IQR};
-pub use labels::{place_labels, LabelBox};
+pub use data::{Candidate, OrificeMark, Results, candidate_orifices, hybrid_orifice_marks, ranked};
+pub use figure::{OUTLIER_FENCE_IQR, RobustRange, robust_range};
+pub use labels::{LabelBox, place_labels};
 pub use pressure::render_pressure_field;
-pub use report::{format_number, report, REPORT_ZERO};
-pub use sweep::{render_sweep, sweep_layout, SweepLayout};
+pub use report::{REPORT_ZERO, format_number, report};
+pub use sweep::{SweepLayout, render_sweep, sweep_layout};
 
 use crate::results::ResultsError;
 use data::{select, study_name};
@@ -101,7 +101,9 @@ pub enum PlotError {
         error: String,
     },
     /// An `injector` plot of candidates that ran without an injector model.
-    #[error("plot 'injector': candidate(s) {candidates} ran without an injector model (prescribed injection pressures or no orifice rows), so their needle and piezo columns are empty; candidates with injector signals: {with_signals}")]
+    #[error(
+        "plot 'injector': candidate(s) {candidates} ran without an injector model (prescribed injection pressures or no orifice rows), so their needle and piezo columns are empty; candidates with injector signals: {with_signals}"
+    )]
     NoInjectorSignals {
         /// The candidates asked for, "id (label)", comma-separated.
         candidates: String,
@@ -164,8 +166,7 @@ pub enum PlotKind {
 
 impl PlotKind {
     /// Every kind, in the order `--kind` lists them.
-    pub const ALL: [PlotKind; 8] =
-        [PlotKind::Orbit, PlotKind::Hmin, PlotKind::Pmax, PlotKind::Forces, PlotKind::Power, PlotKind::Injector, PlotKind::Pressure, PlotKind::Sweep];
+    pub const ALL: [PlotKind; 8] = [PlotKind::Orbit, PlotKind::Hmin, PlotKind::Pmax, PlotKind::Forces, PlotKind::Power, PlotKind::Injector, PlotKind::Pressure, PlotKind::Sweep];
     /// The kind's name on the command line (`orbit`, `hmin`, …).
     pub fn name(self) -> &'static str {
         match self {
@@ -190,10 +191,7 @@ impl std::fmt::Display for PlotKind {
 impl FromStr for PlotKind {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        PlotKind::ALL
-            .into_iter()
-            .find(|k| k.name() == s.to_ascii_lowercase())
-            .ok_or_else(|| format!("unknown plot kind '{s}': one of {}", PlotKind::ALL.map(|k| k.name()).join(", ")))
+        PlotKind::ALL.into_iter().find(|k| k.name() == s.to_ascii_lowercase()).ok_or_else(|| format!("unknown plot kind '{s}': one of {}", PlotKind::ALL.map(|k| k.name()).join(", ")))
     }
 }
 

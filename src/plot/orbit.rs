@@ -1,8 +1,8 @@
 //! Journal-centre orbits inside the clearance circle, the crank angle marked every 90°
 //! (thesis Fig. 6.6, 6.17).
 
-use super::data::{study_name, Candidate, Results};
-use super::figure::{color, crank_ticks, de, draw_legend, nice_ticks, segments, tick_label, Body, DrawResult, Figure, Sizes, Ticked, FONT};
+use super::data::{Candidate, Results, study_name};
+use super::figure::{Body, DrawResult, FONT, Figure, Sizes, Ticked, color, crank_ticks, de, draw_legend, nice_ticks, segments, tick_label};
 use super::{PlotError, PlotKind};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -36,12 +36,7 @@ pub(super) fn orbit_figure(res: &mut Results, sel: &[Candidate]) -> Result<Figur
             // c = h_min / (1 − ε); the row of least ε has the smallest grid error.
             let (e, h) = (t.col("eccentricity_ratio"), t.col("h_min_um"));
             let c = (0..e.len()).filter(|&k| e[k].is_finite() && h[k].is_finite() && e[k] < 0.99).min_by(|&a, &b| e[a].total_cmp(&e[b])).map(|k| h[k] / (1.0 - e[k])).unwrap_or(f64::NAN);
-            Orbit {
-                name: t.cand.label.clone(),
-                color: i,
-                clearance_um: c,
-                points: t.crank.iter().zip(t.col("x_um").iter().zip(t.col("y_um"))).map(|(&a, (&x, &y))| (a, x, y)).collect(),
-            }
+            Orbit { name: t.cand.label.clone(), color: i, clearance_um: c, points: t.crank.iter().zip(t.col("x_um").iter().zip(t.col("y_um"))).map(|(&a, (&x, &y))| (a, x, y)).collect() }
         })
         .collect();
     Ok(Figure { title: format!("{name}: journal-centre orbit, crank angle marked every 90°"), body: Orbits { orbits, cycle_deg: cycle } })
@@ -99,15 +94,13 @@ where
         let t = nice_ticks(-r, r, 8);
         if t.len() > 1 { t[1] - t[0] } else { r }
     };
-    let ticks_for = |half: f64| -> Vec<f64> { let n = (half / step).floor() as i64; (-n..=n).map(|i| i as f64 * step).collect() };
+    let ticks_for = |half: f64| -> Vec<f64> {
+        let n = (half / step).floor() as i64;
+        (-n..=n).map(|i| i as f64 * step).collect()
+    };
     let (xt, yt) = (ticks_for(rx), ticks_for(ry));
-    let mut chart = ChartBuilder::on(area)
-        .margin(m)
-        .margin_right(m + 13)
-        .x_label_area_size(mb)
-        .y_label_area_size(ml)
-        .build_cartesian_2d((-rx..rx).ticked(xt.clone()), (-ry..ry).ticked(yt.clone()))
-        .map_err(de)?;
+    let mut chart =
+        ChartBuilder::on(area).margin(m).margin_right(m + 13).x_label_area_size(mb).y_label_area_size(ml).build_cartesian_2d((-rx..rx).ticked(xt.clone()), (-ry..ry).ticked(yt.clone())).map_err(de)?;
     chart
         .configure_mesh()
         .x_desc("x, µm")
@@ -156,11 +149,7 @@ where
             }
         }
         let rad = (sz.line * 2 + 1) as i32;
-        let marks: Vec<(f64, (f64, f64))> = crank_ticks(cycle)
-            .into_iter()
-            .filter(|d| *d < cycle - 1e-9)
-            .filter_map(|d| orbit_at(&o.points, d, cycle).map(|p| (d, p)))
-            .collect();
+        let marks: Vec<(f64, (f64, f64))> = crank_ticks(cycle).into_iter().filter(|d| *d < cycle - 1e-9).filter_map(|d| orbit_at(&o.points, d, cycle).map(|p| (d, p))).collect();
         chart.draw_series(marks.iter().map(|&(_, p)| Circle::new(p, rad, c.filled()))).map_err(de)?;
         all_marks.extend(marks.into_iter().map(|(d, p)| (d, p, o.color)));
     }

@@ -1,8 +1,8 @@
 //! Film pressure maps over the unwrapped bearing surface (Θ, z) with a colour bar, the
 //! injection orifices drawn as rings.
 
-use super::data::{orifice_marks, select, stored_study, study_name, OrificeMark, Results};
-use super::figure::{colormap, de, draw_legend, nice_ticks, padded_range, save, tick_label, Body, DrawResult, Figure, Sizes, Ticked, FONT};
+use super::data::{OrificeMark, Results, orifice_marks, select, stored_study, study_name};
+use super::figure::{Body, DrawResult, FONT, Figure, Sizes, Ticked, colormap, de, draw_legend, nice_ticks, padded_range, save, tick_label};
 use super::{PlotError, PlotRequest};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -88,11 +88,11 @@ where
     if !f.orifices.is_empty() {
         let rad = (sz.line * 3 + 2) as i32;
         let s = chart
-            .draw_series(f.orifices.iter().map(|o| {
-                EmptyElement::at((o.theta_deg, o.z_mm))
-                    + Circle::new((0, 0), rad, WHITE.stroke_width(sz.line + 1))
-                    + Circle::new((0, 0), rad + sz.line as i32, BLACK.stroke_width(1))
-            }))
+            .draw_series(
+                f.orifices
+                    .iter()
+                    .map(|o| EmptyElement::at((o.theta_deg, o.z_mm)) + Circle::new((0, 0), rad, WHITE.stroke_width(sz.line + 1)) + Circle::new((0, 0), rad + sz.line as i32, BLACK.stroke_width(1))),
+            )
             .map_err(de)?;
         let lw = sz.line + 1;
         s.label("injection orifice").legend(move |(x, y)| Circle::new((x + 10, y), 6, BLACK.stroke_width(lw)));
@@ -114,15 +114,7 @@ where
         Rectangle::new([(0.0, a), (1.0, b)], colormap(norm(0.5 * (a + b))).filled())
     }))
     .map_err(de)?;
-    cb.configure_mesh()
-        .disable_x_mesh()
-        .disable_y_mesh()
-        .x_labels(0)
-        .label_style((FONT, sz.tick))
-        .axis_desc_style((FONT, sz.label))
-        .y_label_formatter(&|v| tick_label(*v, &bt))
-        .draw()
-        .map_err(de)?;
+    cb.configure_mesh().disable_x_mesh().disable_y_mesh().x_labels(0).label_style((FONT, sz.tick)).axis_desc_style((FONT, sz.label)).y_label_formatter(&|v| tick_label(*v, &bt)).draw().map_err(de)?;
     bar.draw(&Text::new("p, MPa", (6, 12), (FONT, sz.label).into_font())).map_err(de)?;
     Ok(())
 }
@@ -188,15 +180,6 @@ fn field_figure(theta_deg: &[f64], z_mm: &[f64], p_mpa: &[f64], orifices: &[Orif
 /// (both strictly increasing), pressures `p_mpa` in MPa, row-major,
 /// `p_mpa[k * theta_deg.len() + j]` at (Θ_j, z_k); orifices are drawn as rings.
 #[allow(clippy::too_many_arguments)] // the field, its orifices, and the image: title, file and size
-pub fn render_pressure_field(
-    theta_deg: &[f64],
-    z_mm: &[f64],
-    p_mpa: &[f64],
-    orifices: &[OrificeMark],
-    title: &str,
-    out: &Path,
-    width: u32,
-    height: u32,
-) -> Result<(), PlotError> {
+pub fn render_pressure_field(theta_deg: &[f64], z_mm: &[f64], p_mpa: &[f64], orifices: &[OrificeMark], title: &str, out: &Path, width: u32, height: u32) -> Result<(), PlotError> {
     save(&field_figure(theta_deg, z_mm, p_mpa, orifices, title.to_string())?, out, width, height)
 }

@@ -1,8 +1,8 @@
 //! `oilfilm report`: a self-contained HTML page of a results directory, with the ranked
 //! table of the best candidates and the standard plots beside it.
 
-use super::data::{f64_col, has, numeric_columns, ranked, study_name, Candidate, Results};
-use super::{plot_with, PlotError, PlotKind, PlotRequest};
+use super::data::{Candidate, Results, f64_col, has, numeric_columns, ranked, study_name};
+use super::{PlotError, PlotKind, PlotRequest, plot_with};
 use polars::prelude::DataFrame;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -92,8 +92,26 @@ pub fn report(dir: &Path, out: &Path, top: usize) -> Result<PathBuf, PlotError> 
     }
     if by_saving {
         const OUTPUTS: [&str; 20] = [
-            "candidate_id", "speed_rpm", "h_min_um", "h_min_crank_deg", "p_max_mpa", "p_max_crank_deg", "film_force_max_n", "friction_power_w",
-            "vrms_mm_s", "cycles", "film_solves", "wall_s", "power_saving_w", "power_saving_pct", "rank", "injection_power_w", "status", "error", "label", "layout",
+            "candidate_id",
+            "speed_rpm",
+            "h_min_um",
+            "h_min_crank_deg",
+            "p_max_mpa",
+            "p_max_crank_deg",
+            "film_force_max_n",
+            "friction_power_w",
+            "vrms_mm_s",
+            "cycles",
+            "film_solves",
+            "wall_s",
+            "power_saving_w",
+            "power_saving_pct",
+            "rank",
+            "injection_power_w",
+            "status",
+            "error",
+            "label",
+            "layout",
         ];
         let x = numeric_columns(&res.summary).into_iter().find(|c| !OUTPUTS.contains(&c.as_str())).unwrap_or_else(|| "speed_rpm".into());
         let mut req = PlotRequest::new(PlotKind::Sweep);
@@ -107,8 +125,20 @@ pub fn report(dir: &Path, out: &Path, top: usize) -> Result<PathBuf, PlotError> 
 
     // Ranked table.
     let cols: Vec<&str> = [
-        "candidate_id", "label", "layout", "rule", "speed_rpm", "status", "h_min_um", "h_min_crank_deg", "p_max_mpa", "friction_power_w", "injection_power_w",
-        "power_saving_w", "power_saving_pct", "vrms_mm_s",
+        "candidate_id",
+        "label",
+        "layout",
+        "rule",
+        "speed_rpm",
+        "status",
+        "h_min_um",
+        "h_min_crank_deg",
+        "p_max_mpa",
+        "friction_power_w",
+        "injection_power_w",
+        "power_saving_w",
+        "power_saving_pct",
+        "vrms_mm_s",
     ]
     .into_iter()
     .filter(|c| has(&res.summary, c))
@@ -143,7 +173,12 @@ pub fn report(dir: &Path, out: &Path, top: usize) -> Result<PathBuf, PlotError> 
     }
     html.push_str("</table>\n");
     if !shown.is_empty() {
-        let _ = write!(html, "<p>Plotted (highlighted): {}{}.</p>\n", shown.iter().map(|c| format!("#{} {}", c.id, html_escape(&c.label))).collect::<Vec<_>>().join("; "), if baseline.is_empty() { "" } else { " — including the conventional baseline" });
+        let _ = write!(
+            html,
+            "<p>Plotted (highlighted): {}{}.</p>\n",
+            shown.iter().map(|c| format!("#{} {}", c.id, html_escape(&c.label))).collect::<Vec<_>>().join("; "),
+            if baseline.is_empty() { "" } else { " — including the conventional baseline" }
+        );
     }
     let failed: Vec<&Candidate> = res.candidates.iter().filter(|c| !c.ok).collect();
     if !failed.is_empty() {

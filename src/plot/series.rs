@@ -2,8 +2,8 @@
 //! (minimum film thickness, peak pressure, film force components, power loss; thesis
 //! Fig. 6.5c, d, 6.8, 6.12, 6.15). The `injector` kind draws the same panels.
 
-use super::data::{study_name, Candidate, Results, Trace};
-use super::figure::{color, crank_ticks, de, draw_legend, nice_ticks, padded_range, segments, tick_label, Body, DrawResult, Figure, Sizes, Ticked, FONT};
+use super::data::{Candidate, Results, Trace, study_name};
+use super::figure::{Body, DrawResult, FONT, Figure, Sizes, Ticked, color, crank_ticks, de, draw_legend, nice_ticks, padded_range, segments, tick_label};
 use super::{PlotError, PlotKind};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -129,11 +129,7 @@ pub(super) fn series_figure(res: &mut Results, kind: PlotKind, sel: &[Candidate]
             let cols = ["film_force_x_n", "film_force_y_n", "film_force_n"];
             let tr = res.traces(sel, kind, &cols)?;
             let names = ["film force F_x, kN", "film force F_y, kN", "film force |F|, kN"];
-            let panels = cols
-                .iter()
-                .zip(names)
-                .map(|(c, n)| crank_panel(n, cycle, tr.iter().enumerate().map(|(i, t)| trace_line(t, c, i, t.cand.label.clone(), 1e-3)).collect(), true))
-                .collect();
+            let panels = cols.iter().zip(names).map(|(c, n)| crank_panel(n, cycle, tr.iter().enumerate().map(|(i, t)| trace_line(t, c, i, t.cand.label.clone(), 1e-3)).collect(), true)).collect();
             (format!("{name}: film force components"), panels)
         }
         PlotKind::Power => {

@@ -8,10 +8,10 @@
 //! pointing outward (▼ below, ▲ above), and a caption under the title says how many there
 //! are and which.
 
-use super::data::{candidates, f64_col, has, numeric_columns, require};
-use super::figure::{axis_label, color, de, draw_in_memory, Axis, nice_ticks, padded_range, robust_range, save, tick_label, Body, DrawResult, Figure, RobustRange, Sizes, Ticked, FONT};
-use super::labels::{label_priority, pareto_front, place_labels, LabelBox};
 use super::PlotError;
+use super::data::{candidates, f64_col, has, numeric_columns, require};
+use super::figure::{Axis, Body, DrawResult, FONT, Figure, RobustRange, Sizes, Ticked, axis_label, color, de, draw_in_memory, nice_ticks, padded_range, robust_range, save, tick_label};
+use super::labels::{LabelBox, label_priority, pareto_front, place_labels};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};

@@ -9,12 +9,12 @@
 //! typed [`CaseError`].
 
 use super::plan::Case;
-use crate::backend::{make_backend, CaseFilm, FilmProblem, OwnBackend};
+use crate::backend::{CaseFilm, FilmProblem, OwnBackend, make_backend};
 use crate::bearing::{Bearing, JournalState};
 use crate::closed_form::{self, FilmModel};
-use crate::cycle::{run_cycle, CycleError, CycleResult};
+use crate::cycle::{CycleError, CycleResult, run_cycle};
 use crate::film::FilmResult;
-use crate::flexible::{run_flexible_cycle, BearingFilms, CrankCase, FlexibleResult};
+use crate::flexible::{BearingFilms, CrankCase, FlexibleResult, run_flexible_cycle};
 use crate::grid::{Grid, GridError};
 use crate::injection::{InjectionRule, RuleInput};
 use crate::injector::{Injector, InjectorError, InjectorInput};
@@ -252,13 +252,7 @@ impl InjectorCoupling<'_> {
 }
 
 /// Case II: the slider-crank on the `[bearing]` film (thesis Ch. 5).
-fn run_case_ii(
-    study: &Study,
-    case: &Case,
-    film_handle: Option<&mut dyn CaseFilm>,
-    fields: &mut Vec<SavedField>,
-    injector_trace: &mut HashMap<u64, Vec<(f64, f64)>>,
-) -> Result<CycleResult, CaseError> {
+fn run_case_ii(study: &Study, case: &Case, film_handle: Option<&mut dyn CaseFilm>, fields: &mut Vec<SavedField>, injector_trace: &mut HashMap<u64, Vec<(f64, f64)>>) -> Result<CycleResult, CaseError> {
     let mut mech = study.mechanism();
     // Prescribed speed unless the study asks the crank to follow its drive torque.
     if study.machine.speed_control == SpeedControl::Prescribed {

@@ -6,10 +6,10 @@
 //! Determinism: a case's numbers do not depend on the thread count, the schedule or the
 //! order cases finish in (each case owns its warm starts; see [`super::lockstep`]).
 
-use super::case::{run_case, CaseError, CaseOutcome};
+use super::case::{CaseError, CaseOutcome, run_case};
 use super::lockstep::run_lockstep;
-use super::plan::{cases, Case, Plan};
-use crate::backend::{make_backend, SolverKind};
+use super::plan::{Case, Plan, cases};
+use crate::backend::{SolverKind, make_backend};
 use crate::closed_form::FilmModel;
 use crate::study::{Schedule, Study};
 use rayon::prelude::*;
@@ -121,7 +121,6 @@ pub fn backend_label(study: &Study) -> String {
     }
 }
 
-
 /// Progress of a sweep: a bar (done, failures, ETA) on a terminal, a log line every
 /// `every_s` seconds otherwise (CI, Slurm and Kubernetes logs); failures are reported as
 /// they happen either way.
@@ -141,11 +140,7 @@ impl Progress {
     pub fn new(total: usize, every_s: f64, tag: &str) -> Progress {
         let bar = if std::io::stderr().is_terminal() && total > 0 {
             let b = indicatif::ProgressBar::new(total as u64);
-            b.set_style(
-                indicatif::ProgressStyle::with_template("{prefix}[{elapsed_precise}] {bar:36} {pos}/{len} candidates, {msg} ETA {eta}")
-                    .expect("static template")
-                    .progress_chars("=> "),
-            );
+            b.set_style(indicatif::ProgressStyle::with_template("{prefix}[{elapsed_precise}] {bar:36} {pos}/{len} candidates, {msg} ETA {eta}").expect("static template").progress_chars("=> "));
             b.set_prefix(tag.to_string());
             b.set_message("0 failed,");
             Some(b)
@@ -205,4 +200,3 @@ impl Progress {
         }
     }
 }
-

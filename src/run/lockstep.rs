@@ -17,7 +17,7 @@
 //! size, on which worker ran it, or on what else was in the batch — on the CPU they are
 //! bit-identical to running each candidate with a backend of its own (`tests/scheduler.rs`).
 
-use super::case::{run_case_with, CaseError, CaseOutcome};
+use super::case::{CaseError, CaseOutcome, run_case_with};
 use super::plan::Case;
 use crate::backend::{CaseFilm, FilmBackend, FilmProblem};
 use crate::bearing::{Bearing, JournalState};
@@ -25,9 +25,9 @@ use crate::film::FilmResult;
 use crate::grid::Grid;
 use crate::reynolds::{FilmError, FilmOptions};
 use crate::study::Study;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc::{Receiver, Sender, channel};
 
 /// What a lockstep run did, for logs and benchmarks.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -43,11 +43,7 @@ pub struct LockstepInfo {
 impl LockstepInfo {
     /// Mean solves per batch (0 before any batch).
     pub fn mean_batch(&self) -> f64 {
-        if self.batches == 0 {
-            0.0
-        } else {
-            self.solves as f64 / self.batches as f64
-        }
+        if self.batches == 0 { 0.0 } else { self.solves as f64 / self.batches as f64 }
     }
 }
 
@@ -121,13 +117,7 @@ impl CaseFilm for LockstepFilm {
 /// `on_done(index, outcome)` on this thread as each finishes (in finishing order; `index`
 /// is the position in `cases`). When `on_done` returns false no further candidate starts
 /// (those in flight finish and are still reported). Returns the batching statistics.
-pub fn run_lockstep(
-    study: &Study,
-    cases: &[Case],
-    backend: &mut dyn FilmBackend,
-    batch: usize,
-    on_done: &mut dyn FnMut(usize, CaseOutcome) -> bool,
-) -> LockstepInfo {
+pub fn run_lockstep(study: &Study, cases: &[Case], backend: &mut dyn FilmBackend, batch: usize, on_done: &mut dyn FnMut(usize, CaseOutcome) -> bool) -> LockstepInfo {
     let workers = batch.max(1).min(cases.len());
     let mut info = LockstepInfo::default();
     if workers == 0 {
@@ -144,25 +134,26 @@ pub fn run_lockstep(
             let stop = &stop;
             std::thread::Builder::new()
                 .name(format!("oilfilm-lockstep-{worker}"))
-                .spawn_scoped(scope, move || loop {
-                    let index = next.fetch_add(1, Ordering::Relaxed);
-                    if index >= cases.len() || stop.load(Ordering::Relaxed) {
-                        break;
-                    }
-                    if tx.send(Msg::Started).is_err() {
-                        break;
-                    }
-                    let mut film = LockstepFilm { slot: worker * k, slots: k, tx: tx.clone(), cached: vec![None; k] };
-                    let case = &cases[index];
-                    // A panic inside one candidate must not hang the batch: it becomes
-                    // that candidate's failure row.
-                    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_case_with(study, case, Some(&mut film))))
-                        .unwrap_or_else(|p| {
+                .spawn_scoped(scope, move || {
+                    loop {
+                        let index = next.fetch_add(1, Ordering::Relaxed);
+                        if index >= cases.len() || stop.load(Ordering::Relaxed) {
+                            break;
+                        }
+                        if tx.send(Msg::Started).is_err() {
+                            break;
+                        }
+                        let mut film = LockstepFilm { slot: worker * k, slots: k, tx: tx.clone(), cached: vec![None; k] };
+                        let case = &cases[index];
+                        // A panic inside one candidate must not hang the batch: it becomes
+                        // that candidate's failure row.
+                        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_case_with(study, case, Some(&mut film)))).unwrap_or_else(|p| {
                             let why = p.downcast_ref::<String>().cloned().or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_default();
                             CaseOutcome::failed(case, CaseError::Panic(why))
                         });
-                    if tx.send(Msg::Finished { slots: worker * k..(worker + 1) * k, index, outcome: Box::new(outcome) }).is_err() {
-                        break;
+                        if tx.send(Msg::Finished { slots: worker * k..(worker + 1) * k, index, outcome: Box::new(outcome) }).is_err() {
+                            break;
+                        }
                     }
                 })
                 .expect("spawn lockstep worker");
@@ -199,10 +190,8 @@ fn coordinate(rx: Receiver<Msg>, backend: &mut dyn FilmBackend, on_done: &mut dy
         if busy > 0 && pending.len() == busy {
             // Slot order, so the batch's layout does not depend on message arrival order.
             pending.sort_by_key(|r| r.slot);
-            let problems: Vec<FilmProblem<'_>> = pending
-                .iter()
-                .map(|r| FilmProblem { slot: r.slot, bearing: &r.bearing, grid: &r.grid, options: &r.options, state: r.state, p_inj_pa: &r.p_inj_pa })
-                .collect();
+            let problems: Vec<FilmProblem<'_>> =
+                pending.iter().map(|r| FilmProblem { slot: r.slot, bearing: &r.bearing, grid: &r.grid, options: &r.options, state: r.state, p_inj_pa: &r.p_inj_pa }).collect();
             let results = backend.solve_batch(&problems);
             info.batches += 1;
             info.solves += problems.len();

@@ -23,8 +23,8 @@ pub mod plan;
 pub mod sweep;
 pub mod tables;
 
-pub use case::{run_case, run_case_with, CaseError, CaseOutcome};
+pub use case::{CaseError, CaseOutcome, run_case, run_case_with};
 pub use execute::{backend_label, run_all, run_cases, uses_lockstep};
-pub use plan::{cases, Case, Plan, Shard};
-pub use sweep::{merge, run, scan_summaries, RunOptions};
-pub use tables::{add_power_saving, write_results, Status};
+pub use plan::{Case, Plan, Shard, cases};
+pub use sweep::{RunOptions, merge, run, scan_summaries};
+pub use tables::{Status, add_power_saving, write_results};

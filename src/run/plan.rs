@@ -5,8 +5,8 @@
 //! baselines then candidates), [`Shard`] says which of them a process owns, [`design_row`]
 //! is the part of a summary row known before running, and [`write_plan`] is `oilfilm plan`.
 
-use crate::design::{resolve, ResolvedDesign};
-use crate::results::{to_frame, write_parquet, ResultsError, Row, Value};
+use crate::design::{ResolvedDesign, resolve};
+use crate::results::{ResultsError, Row, Value, to_frame, write_parquet};
 use crate::study::{Design, Injection, Study, StudyError};
 use std::path::Path;
 use std::sync::Arc;
@@ -298,7 +298,15 @@ pub struct PlanReport {
 
 impl std::fmt::Display for PlanReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{} candidates ({} dropped by constraints), {} conventional baseline{}: {} cases", self.candidates, self.dropped, self.baselines, if self.baselines == 1 { "" } else { "s" }, self.cases)
+        write!(
+            f,
+            "{} candidates ({} dropped by constraints), {} conventional baseline{}: {} cases",
+            self.candidates,
+            self.dropped,
+            self.baselines,
+            if self.baselines == 1 { "" } else { "s" },
+            self.cases
+        )
     }
 }
 

@@ -43,10 +43,10 @@
 //! count, the shard layout and however often a run was killed and resumed (`wall_s` aside).
 
 use super::case::CaseOutcome;
-use super::execute::{backend_label, run_cases, Progress};
-use super::plan::{cases, Case, Plan, Shard, ShardError};
-use super::tables::{cid, derive, field_rows, metadata, raw_summary_row, summary_frame, timeseries_ids, timeseries_rows, write_summary, Status};
-use crate::results::{concat_diagonal, frame_to_rows, parquet_metadata, read_parquet, to_frame, write_parquet, ResultsError, Row};
+use super::execute::{Progress, backend_label, run_cases};
+use super::plan::{Case, Plan, Shard, ShardError, cases};
+use super::tables::{Status, cid, derive, field_rows, metadata, raw_summary_row, summary_frame, timeseries_ids, timeseries_rows, write_summary};
+use crate::results::{ResultsError, Row, concat_diagonal, frame_to_rows, parquet_metadata, read_parquet, to_frame, write_parquet};
 use crate::study::Study;
 use polars::prelude::*;
 use std::collections::{HashMap, HashSet};
@@ -387,11 +387,7 @@ pub fn run(plan: &Plan, out: &Path, opts: &RunOptions) -> Result<RunReport, Swee
     let todo: Vec<Case> = mine.iter().filter(|c| !done.contains(&(c.candidate_id as i64))).cloned().collect();
     let backend = backend_label(study);
     let meta = metadata(study, &backend, shard);
-    let run_id = format!(
-        "{:011x}{:05x}",
-        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_millis()).unwrap_or(0),
-        std::process::id() & 0xfffff
-    );
+    let run_id = format!("{:011x}{:05x}", std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_millis()).unwrap_or(0), std::process::id() & 0xfffff);
     let tag = if shard.count > 1 { format!("shard {shard}: ") } else { String::new() };
     if !done.is_empty() {
         eprintln!("{tag}resume: {} of {} candidates already in {}, {} to run", done.len(), mine.len(), parts_dir.display(), todo.len());
@@ -463,4 +459,3 @@ pub fn scan_summaries(paths: &[PathBuf]) -> Result<LazyFrame, ResultsError> {
     }
     Ok(concat_diagonal(frames)?.lazy())
 }
-

@@ -16,11 +16,11 @@
 
 use super::case::CaseOutcome;
 use super::execute::backend_label;
-use super::plan::{design_row, Shard};
+use super::plan::{Shard, design_row};
 use crate::cycle::{CycleResult, CycleSample};
 use crate::flexible::FlexibleResult;
 pub use crate::results::Status;
-use crate::results::{to_frame, write_parquet, ResultsError, Row, Value};
+use crate::results::{ResultsError, Row, Value, to_frame, write_parquet};
 use crate::study::{Layout, Study};
 use polars::prelude::DataFrame;
 use std::collections::HashSet;
@@ -233,7 +233,6 @@ pub fn summary_frame(rows: &[Row]) -> Result<DataFrame, ResultsError> {
     }
     df.select(names).map_err(|e| ResultsError::Shape(e.to_string()))
 }
-
 
 /// Writes derived summary rows as `<dir>/summary.parquet` (`rank` first).
 pub fn write_summary(dir: &Path, rows: &[Row], meta: &[(String, String)]) -> Result<(), ResultsError> {

@@ -139,11 +139,7 @@ fn summary(a: &wgpu::Adapter) -> AdapterSummary {
 
 fn request_adapter() -> Result<wgpu::Adapter, FilmError> {
     let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle());
-    let opts = wgpu::RequestAdapterOptions {
-        power_preference: wgpu::PowerPreference::HighPerformance,
-        force_fallback_adapter: false,
-        compatible_surface: None,
-    };
+    let opts = wgpu::RequestAdapterOptions { power_preference: wgpu::PowerPreference::HighPerformance, force_fallback_adapter: false, compatible_surface: None };
     pollster::block_on(instance.request_adapter(&opts)).map_err(|e| {
         FilmError::Backend(format!(
             "no GPU adapter found ({e}); install a Vulkan/Metal/DX12 driver (for a CPU fallback: Mesa lavapipe, \
@@ -163,22 +159,9 @@ pub fn auto() -> Result<AdapterSummary, FilmError> {
 }
 
 /// Builds a compute pipeline over the shared batch bind-group layout.
-pub(crate) fn kernel_pipeline(
-    device: &wgpu::Device,
-    layout: &wgpu::BindGroupLayout,
-    label: &str,
-    source: &str,
-    entry: &str,
-) -> wgpu::ComputePipeline {
-    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some(label),
-        source: wgpu::ShaderSource::Wgsl(source.into()),
-    });
-    let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-        label: Some(label),
-        bind_group_layouts: &[Some(layout)],
-        immediate_size: 0,
-    });
+pub(crate) fn kernel_pipeline(device: &wgpu::Device, layout: &wgpu::BindGroupLayout, label: &str, source: &str, entry: &str) -> wgpu::ComputePipeline {
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some(label), source: wgpu::ShaderSource::Wgsl(source.into()) });
+    let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some(label), bind_group_layouts: &[Some(layout)], immediate_size: 0 });
     device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
         label: Some(label),
         layout: Some(&pl),
@@ -288,21 +271,10 @@ fn prepare(pb: &FilmProblem<'_>, sp: &SolverParams) -> Result<Prepared, FilmErro
         let oid = oid.expect("ocoef ≠ 0 has an orifice id");
         let w = pb.grid.orifice_weight_m2[idx];
         sum_ao[oid] += a_o;
-        on.push(OrNode {
-            idx: idx as u32,
-            oid: oid as u32,
-            a_o: a_o as f32,
-            b_o: (a_o * s.p_orifice[oid]) as f32,
-            w: w as f32,
-            ..Default::default()
-        });
+        on.push(OrNode { idx: idx as u32, oid: oid as u32, a_o: a_o as f32, b_o: (a_o * s.p_orifice[oid]) as f32, w: w as f32, ..Default::default() });
     }
     if on.len() > sor::MAX_ORIFICE_NODES {
-        return Err(FilmError::Backend(format!(
-            "grid has {} orifice nodes; the GPU kernel holds at most {} (use the sor or lu solver)",
-            on.len(),
-            sor::MAX_ORIFICE_NODES
-        )));
+        return Err(FilmError::Backend(format!("grid has {} orifice nodes; the GPU kernel holds at most {} (use the sor or lu solver)", on.len(), sor::MAX_ORIFICE_NODES)));
     }
 
     // Inflow at the line of largest gap: the same face, distance and columns as `integrate`.
@@ -427,11 +399,7 @@ fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
         visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
+        ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Storage { read_only }, has_dynamic_offset: false, min_binding_size: None },
         count: None,
     }
 }
@@ -448,10 +416,7 @@ impl GpuBackend {
         let info = summary(&adapter);
         let al = adapter.limits();
         if al.max_compute_workgroup_storage_size < SHARED_BYTES {
-            return Err(FilmError::Backend(format!(
-                "GPU adapter {info} offers {} B of workgroup memory, the film kernel needs {SHARED_BYTES} B",
-                al.max_compute_workgroup_storage_size
-            )));
+            return Err(FilmError::Backend(format!("GPU adapter {info} offers {} B of workgroup memory, the film kernel needs {SHARED_BYTES} B", al.max_compute_workgroup_storage_size)));
         }
         let limits = wgpu::Limits {
             max_compute_workgroup_storage_size: SHARED_BYTES,
@@ -459,12 +424,8 @@ impl GpuBackend {
             max_buffer_size: al.max_buffer_size,
             ..wgpu::Limits::default()
         };
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("oilfilm"),
-            required_limits: limits,
-            ..Default::default()
-        }))
-        .map_err(|e| backend_err(&format!("cannot open GPU device {info}"), e))?;
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor { label: Some("oilfilm"), required_limits: limits, ..Default::default() }))
+            .map_err(|e| backend_err(&format!("cannot open GPU device {info}"), e))?;
         // Errors are collected through error scopes per batch; never panic from a callback.
         device.on_uncaptured_error(Arc::new(|e| tracing::error!("wgpu: {e}")));
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -473,11 +434,7 @@ impl GpuBackend {
                 wgpu::BindGroupLayoutEntry {
                     binding: 0,
                     visibility: wgpu::ShaderStages::COMPUTE,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
+                    ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
                     count: None,
                 },
                 storage_entry(1, true),
@@ -494,21 +451,7 @@ impl GpuBackend {
         let field_cap = 1 << 16;
         let field = Self::field_buffer(&device, field_cap);
         let max_field_elems = al.max_storage_buffer_binding_size.min(al.max_buffer_size) / 4;
-        Ok(GpuBackend {
-            params,
-            adapter: info,
-            device,
-            queue,
-            layout,
-            sor,
-            integrals,
-            field,
-            field_cap,
-            field_used: 0,
-            max_field_elems,
-            slots: vec![],
-            free: vec![],
-        })
+        Ok(GpuBackend { params, adapter: info, device, queue, layout, sor, integrals, field, field_cap, field_used: 0, max_field_elems, slots: vec![], free: vec![] })
     }
 
     /// The adapter this backend runs on.
@@ -541,11 +484,7 @@ impl GpuBackend {
         }
         let need = self.field_used + n as u64;
         if need > self.max_field_elems {
-            return Err(FilmError::Backend(format!(
-                "resident GPU fields need {} MB, over the device's {} MB binding limit (release slots)",
-                need * 4 >> 20,
-                self.max_field_elems * 4 >> 20
-            )));
+            return Err(FilmError::Backend(format!("resident GPU fields need {} MB, over the device's {} MB binding limit (release slots)", need * 4 >> 20, self.max_field_elems * 4 >> 20)));
         }
         if need > self.field_cap {
             // Grow geometrically and carry the stored fields over on the device.
@@ -576,12 +515,8 @@ impl GpuBackend {
         if total == 0 {
             return Ok(vec![]);
         }
-        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: total,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let staging =
+            self.device.create_buffer(&wgpu::BufferDescriptor { label: Some("readback"), size: total, usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
         let mut enc = self.device.create_command_encoder(&Default::default());
         let mut at = 0;
         for &(b, off, len) in src {
@@ -598,9 +533,7 @@ impl GpuBackend {
             let _ = tx.send(r);
         });
         self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| backend_err("GPU wait", e))?;
-        rx.recv()
-            .map_err(|e| backend_err("GPU readback", e))?
-            .map_err(|e| backend_err("GPU readback", e))?;
+        rx.recv().map_err(|e| backend_err("GPU readback", e))?.map_err(|e| backend_err("GPU readback", e))?;
         let data = staging.get_mapped_range(0..total).to_vec();
         staging.unmap();
         Ok(data)
@@ -658,11 +591,7 @@ impl GpuBackend {
             let so = p.params.osum_off as usize;
             let r = match o.status {
                 STATUS_OK => finish(&p.fin, o, &osums[so..so + p.params.n_orif as usize], p.nt),
-                STATUS_NO_CONVERGENCE => Err(FilmError::NoConvergence {
-                    iterations: o.iterations as usize,
-                    residual: o.residual as f64,
-                    tolerance: p.tol,
-                }),
+                STATUS_NO_CONVERGENCE => Err(FilmError::NoConvergence { iterations: o.iterations as usize, residual: o.residual as f64, tolerance: p.tol }),
                 _ => Err(FilmError::NonFinite(format!("GPU SOR residual {} after {} sweeps", o.residual, o.iterations))),
             };
             if let Some(s) = self.slots[slot].as_mut() {
@@ -675,15 +604,7 @@ impl GpuBackend {
     }
 
     #[allow(clippy::type_complexity)]
-    fn dispatch(
-        &self,
-        n: u32,
-        gp: &[GridParams],
-        jc: &[JCoef],
-        kc: &[KCoef],
-        on: &[OrNode],
-        n_osum: u32,
-    ) -> Result<(Vec<GridOut>, Vec<[f32; 2]>), FilmError> {
+    fn dispatch(&self, n: u32, gp: &[GridParams], jc: &[JCoef], kc: &[KCoef], on: &[OrNode], n_osum: u32) -> Result<(Vec<GridOut>, Vec<[f32; 2]>), FilmError> {
         let d = &self.device;
         let oom = d.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let val = d.push_error_scope(wgpu::ErrorFilter::Validation);
@@ -701,21 +622,10 @@ impl GpuBackend {
         let ob = init(d, "onodes", on, s);
         let out_bytes = n as u64 * std::mem::size_of::<GridOut>() as u64;
         let os_bytes = n_osum as u64 * 8;
-        let outb = d.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("outs"),
-            size: out_bytes,
-            usage: s | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
-        let osb = d.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("osums"),
-            size: os_bytes.max(8),
-            usage: s | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
+        let outb = d.create_buffer(&wgpu::BufferDescriptor { label: Some("outs"), size: out_bytes, usage: s | wgpu::BufferUsages::COPY_SRC, mapped_at_creation: false });
+        let osb = d.create_buffer(&wgpu::BufferDescriptor { label: Some("osums"), size: os_bytes.max(8), usage: s | wgpu::BufferUsages::COPY_SRC, mapped_at_creation: false });
         let bufs = [&ub, &gb, &jb, &kb, &ob, &self.field, &outb, &osb];
-        let entries: Vec<wgpu::BindGroupEntry> =
-            bufs.iter().enumerate().map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() }).collect();
+        let entries: Vec<wgpu::BindGroupEntry> = bufs.iter().enumerate().map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() }).collect();
         let bg = d.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("film batch"), layout: &self.layout, entries: &entries });
         let staging = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("results"),

@@ -184,10 +184,6 @@ pub fn host_layouts() -> Vec<(&'static str, usize, Vec<usize>)> {
         ("JCoef", size_of::<JCoef>(), offs!(JCoef; aeo, awo, ath, t, src, cx, cy, cf)),
         ("KCoef", size_of::<KCoef>(), offs!(KCoef; wz, an, as_, _pad0)),
         ("OrNode", size_of::<OrNode>(), offs!(OrNode; idx, oid, a_o, b_o, w, _pad0, _pad1, _pad2)),
-        (
-            "GridOut",
-            size_of::<GridOut>(),
-            offs!(GridOut; iterations, status, residual, p_max, i_max, fx, fy, fric_p, q_side_sum, inlet_sum, _pad0, _pad1),
-        ),
+        ("GridOut", size_of::<GridOut>(), offs!(GridOut; iterations, status, residual, p_max, i_max, fx, fy, fric_p, q_side_sum, inlet_sum, _pad0, _pad1)),
     ]
 }
