@@ -75,7 +75,7 @@ impl std::fmt::Display for GridSpec {
 impl GridSpec {
     /// Checks the ranges: Nθ even in 8..=4096, Nz in 5..=1025.
     pub fn validate(&self) -> Result<(), GridError> {
-        if self.n_theta < 8 || self.n_theta > 4096 || self.n_theta % 2 != 0 {
+        if self.n_theta < 8 || self.n_theta > 4096 || !self.n_theta.is_multiple_of(2) {
             return Err(GridError::Theta(self.n_theta));
         }
         if self.n_z < 5 || self.n_z > 1025 {

@@ -9,6 +9,13 @@
 //! towards +Y, which is also the positive sense of crank/journal rotation (θc, Ω).
 
 #![warn(missing_docs)]
+// `!(x > 0.0)` is how this crate rejects NaN together with out-of-range values; the
+// `partial_cmp` form clippy suggests hides exactly that.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Solver kernels and figure builders take their arrays and sizes explicitly.
+#![allow(clippy::too_many_arguments)]
+// Rows of (angle, nodes, values) tuples are the natural types of a few internal tables.
+#![allow(clippy::type_complexity)]
 
 // Physics, bottom up: geometry and grid → the modified Reynolds equation → film results →
 // solver backends (LU, SOR, GPU) → closed forms and static points; the machine (mechanism,

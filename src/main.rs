@@ -1,5 +1,8 @@
 //! oilfilm command line.
 
+// `!(x >= 0.0)` rejects NaN with the out-of-range values (see lib.rs).
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use oilfilm::statics::{static_point, unit_bearing};

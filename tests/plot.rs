@@ -488,7 +488,7 @@ fn greedy_label_placement_never_overlaps_on_a_200_point_front() {
             (100 + (950.0 * t.sin()) as i32, 750 - (650.0 * t.cos()) as i32)
         })
         .collect();
-    let sizes: Vec<(i32, i32)> = (0..200).map(|i| (60 + 7 * (i % 9) as i32, 15)).collect();
+    let sizes: Vec<(i32, i32)> = (0..200).map(|i| (60 + 7 * (i % 9), 15)).collect();
     let markers: Vec<LabelBox> = anchors.iter().map(|&(x, y)| LabelBox { x: x - 4, y: y - 4, w: 9, h: 9 }).collect();
     for max in [10, 1000] {
         let boxes = place_labels(&anchors, &sizes, 6, area, &markers, max);

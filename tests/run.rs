@@ -162,13 +162,13 @@ fn compressor_on_its_motor_curve_settles_near_the_operating_speed() {
 fn rank_orders_filters_and_reports_bad_requests() {
     let out = run_study(HYBRID, "rank");
     // Library API: the ranking is by power saving, best first, with a rank column.
-    let lf = oilfilm::run::scan_summaries(&[out.clone()]).unwrap();
+    let lf = oilfilm::run::scan_summaries(std::slice::from_ref(&out)).unwrap();
     let df = oilfilm::results::rank(lf, "power_saving_w", false, Some("status == ok"), None).unwrap();
     let ps = f64_col(&df, "power_saving_w");
     assert!(ps.windows(2).all(|w| w[0] >= w[1]), "{ps:?}");
     assert_eq!(df.column("rank").unwrap().i64().unwrap().get(0), Some(1));
     // Filter keeps only the thick films.
-    let lf = oilfilm::run::scan_summaries(&[out.clone()]).unwrap();
+    let lf = oilfilm::run::scan_summaries(std::slice::from_ref(&out)).unwrap();
     let h0 = f64_col(&read(&out.join("summary.parquet")), "h_min_um")[0];
     let df = oilfilm::results::rank(lf, "h_min_um", false, Some(&format!("h_min_um > {h0}")), None).unwrap();
     assert!(f64_col(&df, "h_min_um").iter().all(|&h| h > h0));

@@ -128,7 +128,7 @@ fn killed_sweep_resumes_to_the_uninterrupted_result() {
     assert!(before < N, "the kill came too late to test anything ({before} parts)");
     assert!(!out.join("summary.parquet").exists());
     // Un-merged parts already rank (the derived columns come from the union).
-    let lf = oilfilm::run::scan_summaries(&[out.clone()]).unwrap();
+    let lf = oilfilm::run::scan_summaries(std::slice::from_ref(&out)).unwrap();
     let partial = lf.collect().unwrap();
     assert_eq!(partial.height(), before, "{partial}");
 

@@ -310,7 +310,7 @@ impl ResolvedDesign {
             }
         }
         if !touched("integration") {
-            s.integration = study.integration.clone();
+            s.integration = study.integration;
         }
         if !touched("output") {
             s.output = study.output.clone();

@@ -408,7 +408,7 @@ impl Default for MechSimpleParams {
 
 impl MechSimpleParams {
     /// Check every field: sizes, volumes, `C_d`, area, density, cam ratio and tolerance
-    /// > 0 (`port_close_lift_m` may be infinite), a valid cam whose swept volume stays below
+    /// positive (`port_close_lift_m` may be infinite), a valid cam whose swept volume stays below
     /// `V⁰_cp`, `rtol < 0.1`.
     pub fn validate(&self) -> Result<(), InjectorError> {
         for (f, v) in [

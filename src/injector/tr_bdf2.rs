@@ -131,6 +131,8 @@ impl Stepper {
             }
             let jac = Self::jacobian(f, t, y, &fy, &self.atol);
             let mut reason = "Newton did not converge";
+            // A loop used as a labelled block: each stage's `break None` leaves early.
+            #[allow(clippy::never_loop)]
             let result = loop {
                 let m = &eye - &jac * (D * h);
                 let lu = m.lu();

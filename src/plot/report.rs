@@ -173,9 +173,9 @@ pub fn report(dir: &Path, out: &Path, top: usize) -> Result<PathBuf, PlotError> 
     }
     html.push_str("</table>\n");
     if !shown.is_empty() {
-        let _ = write!(
+        let _ = writeln!(
             html,
-            "<p>Plotted (highlighted): {}{}.</p>\n",
+            "<p>Plotted (highlighted): {}{}.</p>",
             shown.iter().map(|c| format!("#{} {}", c.id, html_escape(&c.label))).collect::<Vec<_>>().join("; "),
             if baseline.is_empty() { "" } else { " — including the conventional baseline" }
         );

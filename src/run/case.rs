@@ -315,13 +315,14 @@ fn run_case_ii(study: &Study, case: &Case, film_handle: Option<&mut dyn CaseFilm
         let tc = (deg + off).rem_euclid(cycle_deg);
         for &w in want {
             let d = (tc - w).rem_euclid(cycle_deg);
-            if (d.min(cycle_deg - d)) <= 0.5 * step_deg && r.is_ok() {
-                if let Some(f) = backend.pressure_field(0) {
-                    let pm: Vec<f64> = f.iter().map(|v| v * 1e-6).collect();
-                    match fields.iter_mut().find(|e| e.crank_deg == w) {
-                        Some(e) => e.p_mpa = pm,
-                        None => fields.push(SavedField { crank_deg: w, theta_deg: theta_deg.clone(), z_mm: z_mm.clone(), p_mpa: pm }),
-                    }
+            if (d.min(cycle_deg - d)) <= 0.5 * step_deg
+                && r.is_ok()
+                && let Some(f) = backend.pressure_field(0)
+            {
+                let pm: Vec<f64> = f.iter().map(|v| v * 1e-6).collect();
+                match fields.iter_mut().find(|e| e.crank_deg == w) {
+                    Some(e) => e.p_mpa = pm,
+                    None => fields.push(SavedField { crank_deg: w, theta_deg: theta_deg.clone(), z_mm: z_mm.clone(), p_mpa: pm }),
                 }
             }
         }

@@ -32,10 +32,10 @@ fn run_cases_lockstep<E>(study: &Study, cases: &[Case], mut sink: impl FnMut(Cas
     match make_backend(study.film.solver, study.film.solver_params) {
         Ok(mut backend) => {
             let info = run_lockstep(study, cases, backend.as_mut(), study.film.lockstep_batch, &mut |_, o| {
-                if err.is_none() {
-                    if let Err(e) = sink(o) {
-                        err = Some(e);
-                    }
+                if err.is_none()
+                    && let Err(e) = sink(o)
+                {
+                    err = Some(e);
                 }
                 err.is_none()
             });
@@ -43,10 +43,7 @@ fn run_cases_lockstep<E>(study: &Study, cases: &[Case], mut sink: impl FnMut(Cas
         }
         Err(e) => {
             for c in cases {
-                let o = CaseOutcome::failed(c, CaseError::Backend(e.clone()));
-                if let Err(e) = sink(o) {
-                    return Err(e);
-                }
+                sink(CaseOutcome::failed(c, CaseError::Backend(e.clone())))?;
             }
         }
     }
@@ -75,11 +72,11 @@ pub fn run_cases<E: Send>(study: &Study, cases: &[Case], mut sink: impl FnMut(Ca
         });
         let mut err = None;
         for o in rx {
-            if err.is_none() {
-                if let Err(e) = sink(o) {
-                    err = Some(e);
-                    stop.store(true, std::sync::atomic::Ordering::Relaxed);
-                }
+            if err.is_none()
+                && let Err(e) = sink(o)
+            {
+                err = Some(e);
+                stop.store(true, std::sync::atomic::Ordering::Relaxed);
             }
         }
         err.map_or(Ok(()), Err)

@@ -209,7 +209,7 @@ pub fn metadata(study: &Study, backend: &str, shard: Shard) -> Vec<(String, Stri
 
 /// Adds the derived columns to a union of raw summary rows: sorts by candidate_id, the
 /// power-saving columns (studies with `[hybrid]`) and `rank` (see the module docs).
-pub fn derive(study: &Study, rows: &mut Vec<Row>) {
+pub fn derive(study: &Study, rows: &mut [Row]) {
     rows.sort_by_key(cid);
     if study.hybrid.is_some() {
         add_power_saving(rows);

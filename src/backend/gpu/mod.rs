@@ -484,7 +484,7 @@ impl GpuBackend {
         }
         let need = self.field_used + n as u64;
         if need > self.max_field_elems {
-            return Err(FilmError::Backend(format!("resident GPU fields need {} MB, over the device's {} MB binding limit (release slots)", need * 4 >> 20, self.max_field_elems * 4 >> 20)));
+            return Err(FilmError::Backend(format!("resident GPU fields need {} MB, over the device's {} MB binding limit (release slots)", (need * 4) >> 20, (self.max_field_elems * 4) >> 20)));
         }
         if need > self.field_cap {
             // Grow geometrically and carry the stored fields over on the device.
