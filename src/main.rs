@@ -46,7 +46,7 @@ enum Command {
         /// Rows to show.
         #[arg(long)]
         top: Option<usize>,
-        /// Filter, e.g. "h_min_um > 6 and status == ok".
+        /// Filter, e.g. "h_min_um > 6 and (rule == R1 or rule == R2)": comparisons joined by and, or, not, parentheses.
         #[arg(long)]
         filter: Option<String>,
     },
