@@ -1,8 +1,9 @@
 //! Engine, conventional, 3000 rpm, 90×21 grid, to a periodic orbit on one core: wall time
-//! and film solves per cycle for the thesis's Heun scheme and the Newton scheme, in the
-//! same run. Figures go to the README.
+//! and film solves per cycle for the thesis's Heun scheme and the Newton scheme (fresh and
+//! Broyden Jacobian, issue #15), in the same run (`cargo bench --bench cycle -- newton`
+//! skips Heun). Figures go to the README.
 use criterion::{Criterion, criterion_group, criterion_main};
-use oilfilm::cycle::{CycleSettings, Scheme, run_cycle};
+use oilfilm::cycle::{CycleSettings, Jacobian, Scheme, run_cycle};
 use oilfilm::loads::CylinderPressure;
 use oilfilm::mechanism::SliderCrank;
 use oilfilm::*;
@@ -19,6 +20,7 @@ fn engine(c: &mut Criterion) {
     g.sample_size(10).measurement_time(Duration::from_secs(20)).warm_up_time(Duration::from_millis(1));
     for (name, settings) in [
         ("newton_720", CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, ..Default::default() }),
+        ("newton_720_broyden", CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, jacobian: Jacobian::Broyden, ..Default::default() }),
         ("heun_48000", CycleSettings { scheme: Scheme::Heun, steps_per_cycle: 48_000, ..Default::default() }),
     ] {
         let mut solves = (0, 0);
@@ -32,6 +34,9 @@ fn engine(c: &mut Criterion) {
                 })
             })
         });
+        if solves.1 == 0 {
+            continue;
+        }
         eprintln!("{name}: {} film solves over {} cycles = {:.0} per cycle", solves.0, solves.1, solves.0 as f64 / solves.1 as f64);
     }
     g.finish();

@@ -18,6 +18,12 @@
 //! injector model runs — the injection pressures) of one cycle differs from the previous
 //! one by less than `periodic_tol` (× clearance; relative for the speed; × the cycle's
 //! highest injection pressure) at every step; the last cycle is reported.
+//!
+//! Cost (issue #15): the Newton scheme's Jacobian is rebuilt by finite differences at every
+//! iteration (`jacobian = "fresh"`, the default) or kept and secant-updated across steps
+//! (`"broyden"`, ≈ 1.5× fewer film solves at equal accuracy); a step whose corrector fails
+//! can be split and retried (`step_splits`, off by default), which rescues steps onto a
+//! rule's pressure jump where the corrector tolerance sits below the film's noise.
 
 use crate::bearing::JournalState;
 use crate::film::FilmResult;
@@ -55,6 +61,25 @@ pub struct CycleSettings {
     /// Corrector iterations per step before the step fails. 50.
     #[serde(default = "d_corr_max")]
     pub max_correctors: usize,
+    /// How the Newton scheme gets its 2×2 Jacobian. Default `fresh` (finite differences
+    /// every iteration, 2 extra film solves each: the results the bundled studies' hashes
+    /// pin); `broyden` reuses it across iterations and steps with secant updates and
+    /// refreshes it only when convergence slows — ≈ 2 film solves per step instead of ≈ 4.
+    #[serde(default)]
+    pub jacobian: Jacobian,
+    /// Times a Newton step whose corrector fails is split into two half steps and retried
+    /// before the candidate fails. A rule's pressure step or the film's noise on a coarse
+    /// grid (a corrector tolerance below it) resolves in one or two splits: the Newmark term
+    /// then dominates the Jacobian and the film's force noise moves the journal 4–8× less.
+    /// 4 (down to 1/16 of the step) takes the issue-#15 design space (40×9, 360 steps) from
+    /// 15 failures in 72 to none. Steps that converge are not touched, so every candidate
+    /// that converged without splits gives the same numbers. Default 0 (fail at once, as
+    /// before): on the bundled engine study at 5° steps, rescued steps let candidates that
+    /// fail anyway (R4 windows) run all 30 cycles to "not periodic", 40–57 s each instead of
+    /// failing in the first cycle. Not applied while an injector model runs (its state,
+    /// advanced by the failed try, cannot be rewound).
+    #[serde(default = "d_splits")]
+    pub step_splits: usize,
     /// Also require the injection pressures to repeat between cycles. Not a study setting:
     /// the runner sets it when an injector model (a state of its own, which can drift over
     /// cycles while the orbit already repeats) feeds the film. Off for prescribed rules,
@@ -79,6 +104,9 @@ fn d_corr_tol() -> f64 {
 fn d_corr_max() -> usize {
     50
 }
+fn d_splits() -> usize {
+    0
+}
 
 impl Default for CycleSettings {
     fn default() -> Self {
@@ -89,6 +117,8 @@ impl Default for CycleSettings {
             periodic_tol: d_periodic(),
             corrector_tol: d_corr_tol(),
             max_correctors: d_corr_max(),
+            jacobian: Jacobian::default(),
+            step_splits: d_splits(),
             periodic_injection: false,
         }
     }
@@ -106,6 +136,22 @@ pub enum Scheme {
     /// Unconditionally stable, so Δt follows the load, not the film stiffness.
     #[default]
     Newton,
+}
+
+/// How the Newton scheme's Jacobian is obtained (`[integration] jacobian`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Jacobian {
+    /// Forward differences of the film (2 solves) at every Newton iteration; a step ends one
+    /// iteration after its update falls below `corrector_tol`.
+    #[default]
+    Fresh,
+    /// Kept across iterations and steps, corrected by Broyden's secant update after every
+    /// Newton update, rebuilt by finite differences only when there is none, the time step
+    /// changed by more than 1 %, the line search had to damp, or an update shrank by less than
+    /// half. A step ends, as with `fresh`, at the first trial point whose update was below
+    /// `corrector_tol`, so a well predicted step costs two film solves (predictor, trial).
+    Broyden,
 }
 
 /// Why a cycle failed (recorded as the candidate's reason).
@@ -236,8 +282,7 @@ pub fn run_cycle(mech: &SliderCrank, pressure: &CylinderPressure, speed_rpm: f64
     // prescribed speed θ̈ = 0 and Δt is constant; under a motor curve the mechanism returns
     // θ̈ and the speed is advanced by the trapezoidal rule after each step.
     let speed = std::cell::Cell::new(omega0);
-    let theta_dd = std::cell::Cell::new(0.0);
-    let mut accel = |deg: f64, q: [f64; 2], v: [f64; 2], solves: &mut usize| -> Result<([f64; 2], FilmResult, f64), CycleError> {
+    let mut accel = |deg: f64, q: [f64; 2], v: [f64; 2], solves: &mut usize| -> Result<Eval, CycleError> {
         let w = speed.get();
         let js = JournalState { x_m: q[0], y_m: q[1], vx_m_s: v[0], vy_m_s: v[1], omega_rad_s: w };
         *solves += 1;
@@ -245,18 +290,21 @@ pub fn run_cycle(mech: &SliderCrank, pressure: &CylinderPressure, speed_rpm: f64
         let ms = MechState { theta_rad: deg.to_radians(), theta_dot_rad_s: w, x_c_m: q[0], y_c_m: q[1], x_c_dot_m_s: v[0], y_c_dot_m_s: v[1] };
         let p_cyl = pressure.pressure_pa(deg.rem_euclid(cycle_deg), mech);
         let sol = mech.solve(Case::FloatingCrank, &ms, [f.force_x_n, f.force_y_n], p_cyl).map_err(|source| CycleError::Mechanism { crank_deg: deg, source })?;
-        theta_dd.set(sol.theta_ddot_rad_s2);
-        Ok(([sol.x_c_ddot_m_s2, sol.y_c_ddot_m_s2], f, p_cyl))
+        Ok(Eval { a: [sol.x_c_ddot_m_s2, sol.y_c_ddot_m_s2], film: f, p_cyl, theta_ddot: sol.theta_ddot_rad_s2 })
     };
     // Start at rest, slightly off centre (a centred journal has no line of centres).
-    let mut q = [1e-3 * clearance_m, 0.0];
-    let mut v = [0.0, 0.0];
-    let (mut a, _, _) = accel(0.0, q, v, &mut solves)?;
-    let mut thdd = theta_dd.get();
+    let mut st = StepState { q: [1e-3 * clearance_m, 0.0], v: [0.0, 0.0], a: [0.0; 2], thdd: 0.0, jac: None };
+    {
+        let e0 = accel(0.0, st.q, st.v, &mut solves)?;
+        st.a = e0.a;
+        st.thdd = e0.theta_ddot;
+    }
     let mut prev: Vec<[f64; 2]> = vec![];
     let mut prev_speed: Vec<f64> = vec![];
     let mut prev_inj: Vec<Vec<f64>> = vec![];
     let mut change = f64::INFINITY;
+    // Splitting a failed step needs every film call of the failed try to be undoable.
+    let splits = if settings.periodic_injection { 0 } else { settings.step_splits };
     for cycle in 1..=settings.max_cycles {
         let mut samples = Vec::with_capacity(n);
         let mut orbit = Vec::with_capacity(n);
@@ -264,51 +312,53 @@ pub fn run_cycle(mech: &SliderCrank, pressure: &CylinderPressure, speed_rpm: f64
         let mut inj: Vec<Vec<f64>> = Vec::with_capacity(n);
         for step in 0..n {
             let deg = (step + 1) as f64 * dth;
-            let w_n = speed.get();
-            if !(w_n > 0.0 && w_n.is_finite()) {
-                return Err(CycleError::Settings(format!("crank speed {w_n} rad/s at {deg:.2}°: the drive stalled")));
-            }
-            let dt = dth_rad / w_n;
-            // Speed at the step's end, predicted explicitly; corrected after the step.
-            speed.set(w_n + dt * thdd);
-            let mut qk = q;
-            let mut vk = v;
-            let done = match settings.scheme {
+            let (fk, pc) = match settings.scheme {
                 Scheme::Heun => {
+                    let w_n = speed.get();
+                    if !(w_n > 0.0 && w_n.is_finite()) {
+                        return Err(CycleError::Settings(format!("crank speed {w_n} rad/s at {deg:.2}°: the drive stalled")));
+                    }
+                    let dt = dth_rad / w_n;
+                    // Speed at the step's end, predicted explicitly; corrected after the step.
+                    speed.set(w_n + dt * st.thdd);
+                    let (q, v, a) = (st.q, st.v, st.a);
                     // Heun predictor.
                     let vs = [v[0] + dt * a[0], v[1] + dt * a[1]];
                     let qs = [q[0] + dt * v[0], q[1] + dt * v[1]];
-                    let (ap, _, _) = accel(deg, qs, vs, &mut solves)?;
-                    vk = [v[0] + 0.5 * dt * (a[0] + ap[0]), v[1] + 0.5 * dt * (a[1] + ap[1])];
-                    qk = [q[0] + 0.5 * dt * (v[0] + vk[0]), q[1] + 0.5 * dt * (v[1] + vk[1])];
+                    let ap = accel(deg, qs, vs, &mut solves)?.a;
+                    let mut vk = [v[0] + 0.5 * dt * (a[0] + ap[0]), v[1] + 0.5 * dt * (a[1] + ap[1])];
+                    let mut qk = [q[0] + 0.5 * dt * (v[0] + vk[0]), q[1] + 0.5 * dt * (v[1] + vk[1])];
                     let mut done = None;
                     for it in 1..=settings.max_correctors {
-                        let (ak, fk, pc) = accel(deg, qk, vk, &mut solves)?;
+                        let ek = accel(deg, qk, vk, &mut solves)?;
+                        let ak = ek.a;
                         let vn = [v[0] + 0.5 * dt * (a[0] + ak[0]), v[1] + 0.5 * dt * (a[1] + ak[1])];
                         let qn = [q[0] + dt * v[0] + 0.25 * dt * dt * (a[0] + ak[0]), q[1] + dt * v[1] + 0.25 * dt * dt * (a[1] + ak[1])];
                         let d = (qn[0] - qk[0]).hypot(qn[1] - qk[1]);
                         qk = qn;
                         vk = vn;
                         if d < settings.corrector_tol * clearance_m {
-                            done = Some((ak, fk, pc));
+                            done = Some(ek);
                             break;
                         }
                         if it == settings.max_correctors || !d.is_finite() {
                             return Err(CycleError::Corrector { crank_deg: deg, iterations: it, change_m: d });
                         }
                     }
-
-                    done
+                    let ek = done.expect("corrector loop returns or converges");
+                    st.q = qk;
+                    st.v = vk;
+                    st.a = ek.a;
+                    speed.set(w_n + 0.5 * dt * (st.thdd + ek.theta_ddot));
+                    st.thdd = ek.theta_ddot;
+                    (ek.film, ek.p_cyl)
                 }
-                Scheme::Newton => Some(newton_step(&mut accel, deg, dt, &q, &v, &a, settings, clearance_m, &mut solves, &mut qk, &mut vk)?),
+                Scheme::Newton => {
+                    let e = newton_advance(&mut accel, &speed, deg, dth_rad, &mut st, settings, clearance_m, &mut solves, splits)?;
+                    (e.film, e.p_cyl)
+                }
             };
-            let (ak, fk, pc) = done.expect("corrector loop returns or converges");
-            q = qk;
-            v = vk;
-            a = ak;
-            let thdd_new = theta_dd.get();
-            speed.set(w_n + 0.5 * dt * (thdd + thdd_new));
-            thdd = thdd_new;
+            let (q, v) = (st.q, st.v);
             orbit.push(q);
             speeds.push(speed.get());
             inj.push(fk.p_inj_pa.clone());
@@ -336,24 +386,79 @@ pub fn run_cycle(mech: &SliderCrank, pressure: &CylinderPressure, speed_rpm: f64
     Err(CycleError::NotPeriodic { cycles: settings.max_cycles, change })
 }
 
-type Accel<'a> = dyn FnMut(f64, [f64; 2], [f64; 2], &mut usize) -> Result<([f64; 2], FilmResult, f64), CycleError> + 'a;
+/// One evaluation of the coupled right-hand side: the film at a journal state and the
+/// mechanism's accelerations.
+struct Eval {
+    /// Crank-centre acceleration, m/s².
+    a: [f64; 2],
+    film: FilmResult,
+    /// Cylinder pressure, Pa.
+    p_cyl: f64,
+    /// Crank angular acceleration, rad/s².
+    theta_ddot: f64,
+}
 
-/// One implicit Newmark step solved by Newton (see [`Scheme::Newton`]). Writes q_{n+1},
-/// q̇_{n+1} and returns (a_{n+1}, film, cylinder pressure).
+/// The integrator's state between Newton steps.
+struct StepState {
+    q: [f64; 2],
+    v: [f64; 2],
+    a: [f64; 2],
+    /// Crank angular acceleration at the state, rad/s².
+    thdd: f64,
+    /// `Jacobian::Broyden`: the Jacobian of the Newmark residual and the Δt it was built for.
+    jac: Option<([[f64; 2]; 2], f64)>,
+}
+
+type Accel<'a> = dyn FnMut(f64, [f64; 2], [f64; 2], &mut usize) -> Result<Eval, CycleError> + 'a;
+
+/// Advances `st` by one Newton step of `dth_rad` ending at crank angle `deg`; a step whose
+/// corrector fails is split in two halves (at most `splits` times, see
+/// [`CycleSettings::step_splits`]) and retried from the same state.
 #[allow(clippy::too_many_arguments)]
-fn newton_step(
+fn newton_advance(
     accel: &mut Accel<'_>,
+    speed: &std::cell::Cell<f64>,
     deg: f64,
-    dt: f64,
-    q: &[f64; 2],
-    v: &[f64; 2],
-    a: &[f64; 2],
+    dth_rad: f64,
+    st: &mut StepState,
     settings: &CycleSettings,
     clearance_m: f64,
     solves: &mut usize,
-    q_out: &mut [f64; 2],
-    v_out: &mut [f64; 2],
-) -> Result<([f64; 2], FilmResult, f64), CycleError> {
+    splits: usize,
+) -> Result<Eval, CycleError> {
+    let w_n = speed.get();
+    if !(w_n > 0.0 && w_n.is_finite()) {
+        return Err(CycleError::Settings(format!("crank speed {w_n} rad/s at {deg:.2}°: the drive stalled")));
+    }
+    let dt = dth_rad / w_n;
+    // Speed at the step's end, predicted explicitly; corrected after the step.
+    speed.set(w_n + dt * st.thdd);
+    match newton_step(accel, deg, dt, st, settings, clearance_m, solves) {
+        Ok((x, v, e)) => {
+            st.q = x;
+            st.v = v;
+            st.a = e.a;
+            speed.set(w_n + 0.5 * dt * (st.thdd + e.theta_ddot));
+            st.thdd = e.theta_ddot;
+            Ok(e)
+        }
+        Err(CycleError::Corrector { .. }) if splits > 0 => {
+            speed.set(w_n);
+            st.jac = None;
+            let half = 0.5 * dth_rad;
+            newton_advance(accel, speed, deg - half.to_degrees(), half, st, settings, clearance_m, solves, splits - 1)?;
+            newton_advance(accel, speed, deg, half, st, settings, clearance_m, solves, splits - 1)
+        }
+        Err(e) => Err(e),
+    }
+}
+
+/// One implicit Newmark step solved by Newton (see [`Scheme::Newton`], [`Jacobian`]) from
+/// the state `st`. Returns q_{n+1}, q̇_{n+1} and the evaluation there; keeps a Broyden
+/// Jacobian in `st`.
+fn newton_step(accel: &mut Accel<'_>, deg: f64, dt: f64, st: &mut StepState, settings: &CycleSettings, clearance_m: f64, solves: &mut usize) -> Result<([f64; 2], [f64; 2], Eval), CycleError> {
+    let (q, v, a) = (st.q, st.v, st.a);
+    let broyden = settings.jacobian == Jacobian::Broyden;
     let vel = |x: &[f64; 2]| [2.0 / dt * (x[0] - q[0]) - v[0], 2.0 / dt * (x[1] - q[1]) - v[1]];
     let acc_nm = |x: &[f64; 2]| [4.0 / (dt * dt) * (x[0] - q[0] - dt * v[0]) - a[0], 4.0 / (dt * dt) * (x[1] - q[1] - dt * v[1]) - a[1]];
     // Predictor: constant acceleration, pulled back inside the clearance.
@@ -363,47 +468,65 @@ fn newton_step(
         let k = 0.98 * clearance_m / r;
         x = [x[0] * k, x[1] * k];
     }
-    let (mut af, _, _) = accel(deg, x, vel(&x), solves)?;
-    let (mut film, mut pc): (FilmResult, f64);
+    let mut ev = accel(deg, x, vel(&x), solves)?;
     let resid = |af: &[f64; 2], x: &[f64; 2]| {
         let an = acc_nm(x);
         [af[0] - an[0], af[1] - an[1]]
     };
     let h = 1e-5 * clearance_m;
+    let tol = settings.corrector_tol * clearance_m;
+    // Broyden: the kept Jacobian, if built for this Δt.
+    let mut jac: Option<[[f64; 2]; 2]> = if broyden { st.jac.filter(|(_, t)| ((t - dt) / dt).abs() < 1e-2).map(|(j, _)| j) } else { None };
+    let mut fresh = false;
+    let mut prev_step = f64::INFINITY;
     let mut last = f64::NAN;
     for it in 1..=settings.max_correctors {
-        // Jacobian of R(x) = a(x, q̇(x)) − a_nm(x) by forward differences (2 film solves).
-        let mut jac = [[0.0; 2]; 2];
-        for d in 0..2 {
-            let mut xp = x;
-            xp[d] += h;
-            let (ap, _, _) = accel(deg, xp, vel(&xp), solves)?;
-            for i in 0..2 {
-                jac[i][d] = (ap[i] - af[i]) / h - if i == d { 4.0 / (dt * dt) } else { 0.0 };
-            }
-        }
-        let det = jac[0][0] * jac[1][1] - jac[0][1] * jac[1][0];
-        let res = resid(&af, &x);
+        let res = resid(&ev.a, &x);
         let rnorm = res[0].hypot(res[1]);
-        let mut dx = [-(jac[1][1] * res[0] - jac[0][1] * res[1]) / det, -(-jac[1][0] * res[0] + jac[0][0] * res[1]) / det];
+        let jm = match jac {
+            Some(j) => j,
+            None => {
+                // Jacobian of R(x) = a(x, q̇(x)) − a_nm(x) by forward differences (2 film solves).
+                let mut j = [[0.0; 2]; 2];
+                for d in 0..2 {
+                    let mut xp = x;
+                    xp[d] += h;
+                    let ap = accel(deg, xp, vel(&xp), solves)?.a;
+                    for i in 0..2 {
+                        j[i][d] = (ap[i] - ev.a[i]) / h - if i == d { 4.0 / (dt * dt) } else { 0.0 };
+                    }
+                }
+                fresh = true;
+                j
+            }
+        };
+        let det = jm[0][0] * jm[1][1] - jm[0][1] * jm[1][0];
+        let mut dx = [-(jm[1][1] * res[0] - jm[0][1] * res[1]) / det, -(-jm[1][0] * res[0] + jm[0][0] * res[1]) / det];
         let step = dx[0].hypot(dx[1]);
         last = step;
         if !step.is_finite() {
+            if broyden && !fresh {
+                jac = None;
+                continue;
+            }
             return Err(CycleError::Corrector { crank_deg: deg, iterations: it, change_m: step });
+        }
+        if broyden {
+            if !fresh && step > 0.5 * prev_step {
+                // Convergence slowed: rebuild the Jacobian here.
+                jac = None;
+                continue;
+            }
         }
         // Damped update: halve while the trial point is in contact or raises the residual.
         let mut tries = 0;
-        loop {
+        let (xt, et) = loop {
             let xt = [x[0] + dx[0], x[1] + dx[1]];
             match accel(deg, xt, vel(&xt), solves) {
-                Ok((a2, f2, p2)) => {
-                    let r2 = resid(&a2, &xt);
+                Ok(e2) => {
+                    let r2 = resid(&e2.a, &xt);
                     if r2[0].hypot(r2[1]) <= rnorm || tries >= 20 {
-                        x = xt;
-                        af = a2;
-                        film = f2;
-                        pc = p2;
-                        break;
+                        break (xt, e2);
                     }
                 }
                 Err(CycleError::Film { source: FilmError::Contact { .. }, .. }) if tries < 20 => {}
@@ -411,11 +534,34 @@ fn newton_step(
             }
             dx = [0.5 * dx[0], 0.5 * dx[1]];
             tries += 1;
+        };
+        if broyden {
+            if tries > 0 {
+                jac = None;
+            } else {
+                // Broyden's update: J += (ΔR − J s) sᵀ / (sᵀ s).
+                let r2 = resid(&et.a, &xt);
+                let s2 = dx[0] * dx[0] + dx[1] * dx[1];
+                let mut j = jm;
+                for i in 0..2 {
+                    let y = r2[i] - res[i] - (jm[i][0] * dx[0] + jm[i][1] * dx[1]);
+                    for d in 0..2 {
+                        j[i][d] += y * dx[d] / s2;
+                    }
+                }
+                jac = Some(j);
+            }
+            fresh = false;
+            prev_step = step;
         }
-        if step < settings.corrector_tol * clearance_m {
-            *q_out = x;
-            *v_out = vel(&x);
-            return Ok((af, film, pc));
+        x = xt;
+        ev = et;
+        if step < tol {
+            if broyden {
+                st.jac = jac.map(|j| (j, dt));
+            }
+            let vx = vel(&x);
+            return Ok((x, vx, ev));
         }
     }
     Err(CycleError::Corrector { crank_deg: deg, iterations: settings.max_correctors, change_m: last })

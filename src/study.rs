@@ -21,6 +21,8 @@
 //! [integration]
 //! scheme = "newton"            # newton | heun
 //! steps_per_cycle = 720
+//! jacobian = "fresh"          # fresh | broyden (reused, secant-updated: ≈ 2× fewer solves)
+//! step_splits = 0              # halvings of a failing step before the candidate fails (4: coarse-grid design spaces)
 //! ```
 
 use crate::backend::{SolverKind, SolverParams};
@@ -686,6 +688,9 @@ impl Study {
         }
         if !(i.corrector_tol > 0.0 && i.corrector_tol < 1.0) {
             return Err(range("integration.corrector_tol", i.corrector_tol.to_string(), "0 < corrector_tol < 1"));
+        }
+        if i.step_splits > 20 {
+            return Err(range("integration.step_splits", i.step_splits.to_string(), "0 ≤ step_splits ≤ 20 (a step split to 1/2²⁰ is no longer a time step)"));
         }
         if self.output.timeseries_top_k == Some(0) {
             return Err(range("output.timeseries_top_k", "0".into(), "timeseries_top_k ≥ 1 (omit it to keep every candidate's timeseries)"));

@@ -129,3 +129,120 @@ injector = {{ model = "piezo" }}
     assert!((at(360.0) - 10.0).abs() < 0.2 && (at(400.0) - 10.0).abs() < 0.2, "P_inj in the window {} {}", at(360.0), at(400.0));
     assert!((at(240.0) - 5.0).abs() < 0.1 && (at(560.0) - 5.0).abs() < 0.1, "P_inj outside {} {}", at(240.0), at(560.0));
 }
+
+/// Issue #15, "no spurious failures": the design space a new user tried — layout a, R1
+/// 10/5 MPa, clearance 20–40 µm × viscosity 4–6 mPa·s (6 × 6 levels plus their conventional
+/// baselines), 40×9 grid, 360 steps. 15 of its 72 cases failed with "corrector did not
+/// converge" at R1's pressure steps (θc ≈ 320–336°, 420°), the last change 2e-9 to 4e-7 m:
+/// the corrector tolerance sat below the film's noise. With `step_splits = 4` (opt-in) such a
+/// step is split and retried; every case converges.
+#[test]
+fn new_user_design_space_has_no_spurious_corrector_failures() {
+    let text = common::engine_head("newuser_space", "3000")
+        + r#"model = "finite"
+cavitation = "gumbel"
+grid = "40x9"
+solver = "sor"
+[integration]
+scheme = "newton"
+steps_per_cycle = 360
+step_splits = 4
+[hybrid]
+land_ratio = 0.2
+orifice_diameter_m = 3e-3
+orifice_length_m = 25e-3
+include_conventional = true
+layouts = [ { name = "a", angles_deg = [180] } ]
+rules = [ { kind = "preset", name = "R1", p_high_mpa = 10, p_low_mpa = 5 } ]
+[sweep]
+sampler = "factorial"
+[sweep.parameters]
+clearance_m = { min = 20e-6, max = 40e-6, step = 4e-6 }
+viscosity_pa_s = { min = 0.004, max = 0.006, step = 0.0004 }
+"#;
+    let (s, _) = run(&text, "newuser");
+    assert_eq!(s.height(), 72);
+    let status = s.column("status").unwrap().str().unwrap().clone();
+    let err = s.column("error").unwrap().str().unwrap().clone();
+    let failed: Vec<String> = (0..s.height()).filter(|&i| status.get(i) != Some("ok")).map(|i| err.get(i).unwrap_or_default().to_string()).collect();
+    assert!(failed.is_empty(), "{} of 72 failed: {failed:?}", failed.len());
+}
+
+/// Issue #15, accuracy of the opt-in `jacobian = "broyden"` at the bundled 720 steps against
+/// a 2880-step fixed-step reference (fresh Jacobian), 40×9 grid: lowest h_min, highest
+/// p_max and friction power within 0.5 % for the engine (conventional, a-R1, a-R3, a-R4)
+/// and the compressor (conventional, Table 6.2 a), with fewer film solves per cycle.
+#[test]
+fn broyden_jacobian_matches_a_2880_step_reference_with_fewer_solves() {
+    let engine = |steps: usize, jac: &str| {
+        common::engine_head("acc_engine", "3000")
+            + &format!(
+                r#"model = "finite"
+grid = "40x9"
+solver = "sor"
+[integration]
+steps_per_cycle = {steps}
+jacobian = "{jac}"
+[hybrid]
+land_ratio = 0.2
+orifice_diameter_m = 3e-3
+orifice_length_m = 25e-3
+include_conventional = true
+"#
+            )
+            + "cases = [\n"
+            + &row("a", 180.0, r#"{ kind = "preset", name = "R1", p_high_mpa = 10, p_low_mpa = 5 }"#)
+            + &row("a", 180.0, r#"{ kind = "preset", name = "R3", p_high_mpa = 10 }"#)
+            + &row("a", 180.0, r#"{ kind = "preset", name = "R4", p_high_mpa = 10 }"#)
+            + "]\n"
+    };
+    let compressor = |steps: usize, jac: &str| {
+        format!(
+            r#"[study]
+name = "acc_comp"
+[machine]
+preset = "compressor"
+speed_rpm = 2980
+[bearing]
+radius_m = 0.008
+width_m = 0.012
+clearance_m = 15e-6
+viscosity_pa_s = 0.005
+[film]
+model = "finite"
+grid = "40x9"
+solver = "sor"
+[integration]
+steps_per_cycle = {steps}
+jacobian = "{jac}"
+[hybrid]
+land_ratio = 0.2
+orifice_diameter_m = 1.5e-3
+orifice_length_m = 20e-3
+include_conventional = true
+cases = [ {{ name = "a", table_6_2 = "a" }} ]
+"#
+        )
+    };
+    for (name, study) in [("engine", &engine as &dyn Fn(usize, &str) -> String), ("compressor", &compressor)] {
+        let (reference, _) = run(&study(2880, "fresh"), &format!("{name}-ref"));
+        let (fresh, _) = run(&study(720, "fresh"), &format!("{name}-fresh"));
+        let (broyden, _) = run(&study(720, "broyden"), &format!("{name}-broyden"));
+        let status = broyden.column("status").unwrap().str().unwrap().clone();
+        assert!((0..broyden.height()).all(|i| status.get(i) == Some("ok")), "{broyden}");
+        for c in ["h_min_um", "p_max_mpa", "friction_power_w"] {
+            for (i, (r, b)) in col(&reference, c).iter().zip(col(&broyden, c)).enumerate() {
+                println!("{name} {i} {c}: reference {r:.4}, broyden {b:.4} ({:+.3} %)", 100.0 * (b / r - 1.0));
+                assert!((b / r - 1.0).abs() < 5e-3, "{name} candidate {i} {c}: {b} vs reference {r}");
+            }
+        }
+        let per_cycle = |df: &DataFrame| -> f64 {
+            let s = df.column("film_solves").unwrap().cast(&DataType::Float64).unwrap();
+            let c = df.column("cycles").unwrap().cast(&DataType::Float64).unwrap();
+            s.f64().unwrap().into_no_null_iter().zip(c.f64().unwrap().into_no_null_iter()).map(|(s, c)| s / c).sum()
+        };
+        let (pf, pb) = (per_cycle(&fresh), per_cycle(&broyden));
+        println!("{name}: film solves per cycle, summed over candidates: fresh {pf:.0}, broyden {pb:.0} (×{:.2})", pf / pb);
+        assert!(pb < 0.8 * pf, "{name}: broyden {pb} vs fresh {pf} solves per cycle");
+    }
+}
