@@ -511,12 +511,10 @@ fn newton_step(accel: &mut Accel<'_>, deg: f64, dt: f64, st: &mut StepState, set
             }
             return Err(CycleError::Corrector { crank_deg: deg, iterations: it, change_m: step });
         }
-        if broyden {
-            if !fresh && step > 0.5 * prev_step {
-                // Convergence slowed: rebuild the Jacobian here.
-                jac = None;
-                continue;
-            }
+        if broyden && !fresh && step > 0.5 * prev_step {
+            // Convergence slowed: rebuild the Jacobian here.
+            jac = None;
+            continue;
         }
         // Damped update: halve while the trial point is in contact or raises the residual.
         let mut tries = 0;
