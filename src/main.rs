@@ -291,13 +291,17 @@ fn run_study(a: RunArgs) -> Result<()> {
     if !(a.flush_s >= 0.0) {
         bail!("--flush-s = {} is out of range: ≥ 0", a.flush_s);
     }
-    let cases = oilfilm::run::cases(&study);
-    let mine = cases.iter().filter(|c| shard.owns(c.candidate_id)).count();
+    let total = study.case_count();
+    let mine = if shard.index < total { (total - 1 - shard.index) / shard.count + 1 } else { 0 };
     let sh = if shard.count > 1 { format!(", shard {shard}: {mine} of them") } else { String::new() };
+    if let Some(d) = &study.design {
+        let (candidates, baselines, dropped) = oilfilm::run::plan::counts(&study);
+        eprintln!("oilfilm run: {} points: {candidates} candidates ({dropped} dropped by constraints), {baselines} conventional baseline(s)", d.points);
+    }
     eprintln!(
         "oilfilm run: {} — {} case(s){sh}, film {:?}/{:?}, solver {:?}, {} steps per cycle",
         study.study.name,
-        cases.len(),
+        total,
         study.film.model,
         study.film.cavitation,
         study.film.solver,

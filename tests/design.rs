@@ -172,8 +172,9 @@ p_low_mpa = [5]
     let s = study(sw).unwrap();
     let d = s.design.as_ref().unwrap();
     // 3 × 4 points per rule: rows (180, none|210|240|270), (210, none|240|270), (240, none|270).
-    assert_eq!((d.points, d.candidates.len(), d.dropped), (24, 18, 6));
-    assert_eq!(d.count_line(), "18 candidates (6 dropped by constraints)");
+    let ix = s.index.as_ref().unwrap();
+    assert_eq!((d.points, ix.kept, ix.dropped), (24, 18, 6));
+    assert_eq!(s.count_line(), "18 candidates (6 dropped by constraints)");
     let cs = cases(&s);
     assert_eq!(cs.len(), 19, "one baseline + 18 candidates");
     assert_eq!(cs[0].design.layout, "conventional");
@@ -199,7 +200,7 @@ fn zipped_pairs_vary_together_and_crossed_pairs_are_constrained() {
     let crossed = study("[sweep]\nconstraints = [\"p_high_mpa > p_low_mpa\"]\n[sweep.parameters]\norifice_angle_1_deg = [180]\nrule = [\"R1\"]\np_high_mpa = [4, 10]\np_low_mpa = [3, 5]\n").unwrap();
     let pairs: Vec<(f64, f64)> = cases(&crossed)[1..].iter().map(|c| (c.design.p_high_mpa, c.design.p_low_mpa)).collect();
     assert_eq!(pairs, [(4.0, 3.0), (10.0, 3.0), (10.0, 5.0)]);
-    assert_eq!(crossed.design.as_ref().unwrap().dropped, 1);
+    assert_eq!(crossed.index.as_ref().unwrap().dropped, 1);
     let e = study("[sweep]\nzip = [[\"p_high_mpa\", \"p_low_mpa\"]]\n[sweep.parameters]\norifice_angle_1_deg = [180]\nrule = [\"R1\"]\np_high_mpa = [6, 10]\np_low_mpa = [3]\n").unwrap_err();
     assert!(e.contains("sweep.zip[0]") && e.contains("1 levels of p_low_mpa"), "{e}");
 }
@@ -275,21 +276,22 @@ fn lhs_and_sobol_designs_are_seeded_and_map_categories() {
         let a = study(&sw(1)).unwrap();
         let b = study(&sw(1)).unwrap();
         let c = study(&sw(2)).unwrap();
-        let vals = |s: &Study| s.design.as_ref().unwrap().candidates.iter().map(|c| c.values.clone()).collect::<Vec<_>>();
+        let vals = |s: &Study| s.design.as_ref().unwrap().candidates().unwrap().iter().map(|c| c.values.clone()).collect::<Vec<_>>();
         assert_eq!(vals(&a), vals(&b), "{sampler}: same seed, same design");
         assert_ne!(vals(&a), vals(&c), "{sampler}: another seed, another design");
         let d = a.design.as_ref().unwrap();
         assert_eq!(d.points, 64);
-        let rules: std::collections::HashSet<String> = d.candidates.iter().map(|c| format!("{:?}", c.values[1])).collect();
+        let kept = d.candidates().unwrap();
+        let rules: std::collections::HashSet<String> = kept.iter().map(|c| format!("{:?}", c.values[1])).collect();
         assert_eq!(rules.len(), 3, "{sampler}: every category drawn");
-        for c in &d.candidates {
+        for c in &kept {
             let Level::Num(cl) = c.values[0] else { panic!("continuous clearance") };
             assert!((20e-6..=40e-6).contains(&cl));
             assert_eq!(c.study.bearing.clearance_m, cl);
         }
         // One baseline per distinct clearance (machine): every candidate its own.
         let cs = cases(&a);
-        assert_eq!(cs.iter().filter(|c| c.design.rows.is_empty()).count(), d.candidates.len());
+        assert_eq!(cs.iter().filter(|c| c.design.rows.is_empty()).count(), kept.len());
     }
 }
 
@@ -328,8 +330,8 @@ fn sweep_errors_name_file_line_field_value_and_range() {
 fn design_space_study_plans_over_2000_candidates() {
     let s = bundled("ice_design_space");
     let d = s.design.as_ref().unwrap();
-    assert!(d.candidates.len() >= 2000, "{}", d.count_line());
-    assert_eq!(d.count_line(), "2220 candidates (3180 dropped by constraints)");
+    assert!(s.index.as_ref().unwrap().kept >= 2000 && d.points == 5400, "{}", s.count_line());
+    assert_eq!(s.count_line(), "2220 candidates (3180 dropped by constraints)");
     let cs = cases(&s);
     assert_eq!(cs.iter().filter(|c| c.design.rows.is_empty()).count(), 1, "one machine, one speed: one baseline");
     let rows: std::collections::HashSet<usize> = cs.iter().map(|c| c.design.rows.len()).collect();
@@ -357,9 +359,9 @@ fn plan_prints_counts_and_writes_the_resolved_design() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s = Study::from_file(&f).unwrap();
-    let d = s.design.as_ref().unwrap();
-    assert!(d.dropped > 0 && d.dropped < 16, "{}", d.count_line());
-    assert!(stdout.contains(&format!("{} candidates ({} dropped by constraints), 1 conventional baseline: {} cases", d.candidates.len(), d.dropped, d.candidates.len() + 1)), "{stdout}");
+    let d = s.index.as_ref().unwrap();
+    assert!(d.dropped > 0 && d.dropped < 16, "{}", s.count_line());
+    assert!(stdout.contains(&format!("{} candidates ({} dropped by constraints), 1 conventional baseline: {} cases", d.kept, d.dropped, d.kept + 1)), "{stdout}");
     assert!(stdout.contains(&format!("study hash {}, seed 5", s.hash())), "{stdout}");
     let path = out.join("design.parquet");
     let mut r = ParquetReader::new(std::fs::File::open(&path).unwrap());
@@ -367,7 +369,7 @@ fn plan_prints_counts_and_writes_the_resolved_design() {
     let get = |k: &str| md.iter().find(|m| m.0 == k).map(|m| m.1.clone()).unwrap_or_default();
     assert_eq!((get("study_hash"), get("seed"), get("sampler"), get("dropped")), (s.hash(), "5".to_string(), "sobol".to_string(), d.dropped.to_string()));
     let df = ParquetReader::new(std::fs::File::open(&path).unwrap()).finish().unwrap();
-    assert_eq!(df.height(), d.candidates.len() + 1);
+    assert_eq!(df.height(), d.kept + 1);
     let a: Vec<f64> = df.column("orifice_angle_1_deg").unwrap().f64().unwrap().iter().skip(1).map(|v| v.unwrap()).collect();
     assert!(a.iter().all(|v| (150.0..250.0).contains(v)), "{a:?}");
     for c in ["candidate_id", "label", "kind", "machine_key", "rule", "p_high_mpa", "p_low_mpa", "speed_rpm", "layout"] {
@@ -375,5 +377,73 @@ fn plan_prints_counts_and_writes_the_resolved_design() {
     }
     // validate prints the counts too.
     let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(["validate", f.to_str().unwrap()]).output().unwrap();
-    assert!(String::from_utf8_lossy(&o.stdout).contains(&format!("{} candidates ({} dropped by constraints), 1 conventional baseline(s)", d.candidates.len(), d.dropped)));
+    assert!(String::from_utf8_lossy(&o.stdout).contains(&format!("{} candidates ({} dropped by constraints), 1 conventional baseline(s)", d.kept, d.dropped)));
+}
+
+/// FNV-1a over everything a case's `Debug` shows (id, label, speed, design, parameter
+/// columns, machine key and the candidate's whole built study), without building one big
+/// string.
+struct Fnv(u64);
+impl std::fmt::Write for Fnv {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        for b in s.bytes() {
+            self.0 ^= b as u64;
+            self.0 = self.0.wrapping_mul(0x100000001b3);
+        }
+        Ok(())
+    }
+}
+
+fn cases_hash(s: &Study) -> (usize, String) {
+    use std::fmt::Write;
+    let cs = cases(s);
+    let mut h = Fnv(0xcbf29ce484222325);
+    for c in &cs {
+        write!(h, "{c:?}").unwrap();
+    }
+    (cs.len(), format!("{:016x}", h.0))
+}
+
+/// Three ~10⁴-point samples (factorial over two speeds with a constraint and machines ×
+/// designs; Sobol' and LHS with continuous, discrete and categorical parameters): the case
+/// ids, labels, designs, parameters, machine keys and built studies hash as they did before
+/// the design space became index-addressed (hashes written by the eager resolver, commit
+/// 2dbc9b1).
+const SAMPLE_FACTORIAL: &str = "[sweep]\nconstraints = [\"orifice_angle_2_deg >= orifice_angle_1_deg + 30\"]\n[sweep.parameters]\n\"bearing.clearance_m\" = { min = 20e-6, max = 40e-6, steps = 10 }\nviscosity_pa_s = [0.004, 0.005, 0.006, 0.008, 0.01]\nland_ratio = [0.1, 0.15, 0.2, 0.25]\norifice_angle_1_deg = [150, 180, 210, 240, 270]\norifice_angle_2_deg = [\"none\", 200, 230, 260, 290]\nrule = [\"R1\", \"R4\"]\np_high_mpa = [8, 10]\np_low_mpa = [5]\n";
+
+fn sample_sobol_lhs(sampler: &str) -> String {
+    format!(
+        "[sweep]\nsampler = \"{sampler}\"\nsamples = 5000\nseed = 11\nconstraints = [\"p_high_mpa > p_low_mpa\"]\n[sweep.parameters]\n\"bearing.clearance_m\" = {{ min = 20e-6, max = 40e-6 }}\nland_ratio = {{ min = 0.1, max = 0.3 }}\nrule = [\"R1\", \"R2\", \"R4\"]\np_high_mpa = {{ min = 6, max = 12 }}\np_low_mpa = [0, 5, 7]\norifice_angle_1_deg = {{ min = 150, max = 270, step = 15 }}\n\"integration.steps_per_cycle\" = {{ min = 72, max = 144, steps = 3 }}\n"
+    )
+}
+
+fn samples() -> Vec<(&'static str, Study)> {
+    let two_speeds = BASE.replace("speed_rpm = 3000", "speed_rpm = [2400, 3000]");
+    vec![
+        ("factorial", Study::from_str_named(&format!("{two_speeds}{SAMPLE_FACTORIAL}"), "sample.toml").unwrap()),
+        ("sobol", study(&sample_sobol_lhs("sobol")).unwrap()),
+        ("lhs", study(&sample_sobol_lhs("lhs")).unwrap()),
+    ]
+}
+
+#[test]
+fn ten_thousand_point_samples_keep_ids_parameters_and_studies() {
+    let want = [("factorial", 24100, "81450cea0e6137f5"), ("sobol", 9444, "0576cd76c2f306ef"), ("lhs", 9480, "1a04e2383829ecdd")];
+    for ((name, s), (w, n, h)) in samples().into_iter().zip(want) {
+        assert_eq!(name, w);
+        assert_eq!(cases_hash(&s), (n, h.to_string()), "{name}");
+        assert_eq!(s.case_count(), n, "{name}: counted without building");
+    }
+    let want = [
+        ("hrc_chl", 1, "bf51bd7ce3b428d6"),
+        ("hrc_hybrid", 6, "afbf0c05deb8edeb"),
+        ("ice_chl", 3, "2c871a8352096bc8"),
+        ("ice_hybrid_rules", 129, "ad198338ff9b4167"),
+        ("ice_injector", 5, "3d14ee4a30c6f624"),
+        ("ice_design_space", 2221, "6431d204434d0d46"),
+        ("hrc_flexible", 2, "d8959176ac8c6850"),
+    ];
+    for (f, n, h) in want {
+        assert_eq!(cases_hash(&bundled(f)), (n, h.to_string()), "{f}");
+    }
 }

@@ -153,3 +153,81 @@ fn sobol_words(n: usize, dims: usize) -> Vec<Vec<u32>> {
     }
     out
 }
+
+// ---------------------------------------------------------------------------------------
+// Index-addressed samplers: point i computed from i alone (equal to the sequential ones)
+
+const GOLDEN: u64 = 0x9e3779b97f4a7c15;
+
+/// [`latin_hypercube`] addressed by index: one seeded permutation of the strata per
+/// dimension (n `u32`s each) and the generator state where that dimension's jitter starts;
+/// point i's coordinate d is `(perm_d[i] + jitter_d(i)) / n`, jitter_d(i) being SplitMix64's
+/// (i + 1)-th draw from that state. Bit-identical to the sequential [`latin_hypercube`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LatinHypercube {
+    n: usize,
+    dims: Vec<(Vec<u32>, u64)>,
+}
+
+impl LatinHypercube {
+    /// The design of `n` (< 2³²) points in `dims` dimensions for `seed`.
+    pub fn new(n: usize, dims: usize, seed: u64) -> LatinHypercube {
+        assert!(n <= u32::MAX as usize, "latin hypercube: at most 2^32 - 1 points");
+        let mut rng = SplitMix64::new(seed ^ 0x4c48_5300_0000_0000);
+        let mut out = Vec::with_capacity(dims);
+        for _ in 0..dims {
+            let mut perm: Vec<u32> = (0..n as u32).collect();
+            for i in (1..n).rev() {
+                perm.swap(i, rng.below(i + 1));
+            }
+            out.push((perm, rng.0));
+            // The sequential sampler draws n jitters next.
+            rng.0 = rng.0.wrapping_add((n as u64).wrapping_mul(GOLDEN));
+        }
+        LatinHypercube { n, dims: out }
+    }
+
+    /// Coordinate `d` of point `i`, in [0, 1).
+    pub fn unit(&self, i: usize, d: usize) -> f64 {
+        let (perm, state) = &self.dims[d];
+        let jitter = SplitMix64::new(state.wrapping_add((i as u64).wrapping_mul(GOLDEN))).next_f64();
+        (perm[i] as f64 + jitter) / self.n as f64
+    }
+}
+
+/// [`sobol`] addressed by index: point i is the XOR of the direction numbers of the set bits
+/// of its Gray code i ^ (i >> 1), XOR the seeded shift — bit-identical to the sequential
+/// (Antonov–Saleev) generation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sobol {
+    dirs: Vec<[u32; 32]>,
+    shift: Vec<u32>,
+}
+
+impl Sobol {
+    /// The seeded sequence in `dims` ≤ [`SOBOL_MAX_DIMS`] dimensions.
+    pub fn new(dims: usize, seed: u64) -> Sobol {
+        assert!(dims <= SOBOL_MAX_DIMS, "sobol: at most {SOBOL_MAX_DIMS} dimensions");
+        let mut rng = SplitMix64::new(seed ^ 0x534f_424f_4c00_0000);
+        let shift: Vec<u32> = (0..dims).map(|_| (rng.next_u64() >> 32) as u32).collect();
+        Sobol { dirs: (0..dims).map(sobol_directions).collect(), shift }
+    }
+
+    /// The unshifted 32-bit word of coordinate `d` of point `i` (< 2³²).
+    pub fn word(&self, i: usize, d: usize) -> u32 {
+        let mut g = (i ^ (i >> 1)) as u64;
+        let mut x = 0u32;
+        let v = &self.dirs[d];
+        while g != 0 {
+            let b = g.trailing_zeros() as usize;
+            x ^= v[b.min(31)];
+            g &= g - 1;
+        }
+        x
+    }
+
+    /// Coordinate `d` of point `i`, in [0, 1) (shifted).
+    pub fn unit(&self, i: usize, d: usize) -> f64 {
+        (self.word(i, d) ^ self.shift[d]) as f64 / 4294967296.0
+    }
+}

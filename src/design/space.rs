@@ -105,6 +105,11 @@ pub struct Param {
 }
 
 impl Param {
+    /// Whether the parameter sets the crank speed (`machine.speed_rpm`).
+    pub fn is_speed(&self) -> bool {
+        matches!(&self.target, Target::Path(p) if p.len() == 2 && p[0] == "machine" && p[1] == "speed_rpm")
+    }
+
     /// The study field a validation error names, for the parameter that writes it.
     pub(super) fn writes_field(&self, field: &str) -> bool {
         match &self.target {

@@ -5,9 +5,10 @@
 //! baselines then candidates), [`Shard`] says which of them a process owns, [`design_row`]
 //! is the part of a summary row known before running, and [`write_plan`] is `oilfilm plan`.
 
-use crate::design::{ResolvedDesign, resolve};
-use crate::results::{ResultsError, Row, Value, to_frame, write_parquet};
+use crate::design::{Level, ResolvedDesign, resolve};
+use crate::results::{ResultsError, Row, Value, to_frame};
 use crate::study::{Design, Injection, Study, StudyError};
+use std::collections::{HashMap, HashSet};
 use std::path::Path;
 use std::sync::Arc;
 use thiserror::Error;
@@ -17,8 +18,67 @@ use thiserror::Error;
 pub struct Plan {
     /// The study as written (parsed and validated).
     pub base: Study,
-    /// Its `[sweep]`, resolved into candidate studies (`None` without `[sweep]`).
+    /// Its `[sweep]`, resolved into an index-addressed design (`None` without `[sweep]`).
     pub design: Option<Arc<ResolvedDesign>>,
+    /// The case numbering of the `[sweep]` (`None` without): counted by one streaming pass.
+    pub index: Option<Arc<CaseIndex>>,
+}
+
+/// How a swept study's cases are numbered, counted by one streaming pass over the design's
+/// points (O(1) memory in the design size, plus one entry per conventional baseline and per
+/// distinct case shape): baselines first, then every kept point's speeds × designs.
+#[derive(Debug, Clone)]
+pub struct CaseIndex {
+    /// Points kept by the constraints.
+    pub kept: usize,
+    /// Points the constraints dropped.
+    pub dropped: usize,
+    /// The conventional baselines in id order: the point whose candidate first has the
+    /// machine, and the speed.
+    pub baselines: Vec<(usize, f64)>,
+    /// Cases in all (baselines + candidates).
+    pub cases: usize,
+    /// Hybrid designs per kept point and its speeds (the file's, or the swept one), by
+    /// [`ResolvedDesign::shape_identity`].
+    shapes: HashMap<u128, (usize, Vec<f64>)>,
+}
+
+impl CaseIndex {
+    fn new(base: &Study, d: &ResolvedDesign) -> Result<CaseIndex, StudyError> {
+        let with_baseline = base.hybrid.as_ref().is_some_and(|h| h.include_conventional);
+        let mut shapes: HashMap<u128, (usize, Vec<f64>)> = HashMap::new();
+        let mut hybrid = false;
+        let mut seen: HashSet<(u128, u64)> = HashSet::new();
+        let (mut kept, mut baselines, mut candidates) = (0usize, vec![], 0usize);
+        for r in d.kept() {
+            let (k, pt) = r?;
+            kept += 1;
+            let sid = d.shape_identity(&pt);
+            if !shapes.contains_key(&sid) {
+                let c = d.candidate(k, pt.clone())?;
+                let cs = d.candidate_study(base, &c);
+                hybrid = cs.hybrid.is_some();
+                let n = cs.designs().into_iter().filter(|x| cs.hybrid.is_none() || !x.rows.is_empty()).count();
+                shapes.insert(sid, (n, cs.machine.speed_rpm.values()));
+            }
+            let (n, speeds) = &shapes[&sid];
+            let swept = d.swept_speed(&pt);
+            let speeds: &[f64] = match &swept {
+                Some(s) => std::slice::from_ref(s),
+                None => speeds,
+            };
+            if with_baseline && hybrid {
+                let m = d.machine_identity(&pt);
+                for &sp in speeds {
+                    if seen.insert((m, sp.to_bits())) {
+                        baselines.push((k, sp));
+                    }
+                }
+            }
+            candidates += n * speeds.len();
+        }
+        Ok(CaseIndex { kept, dropped: d.points - kept, cases: baselines.len() + candidates, baselines, shapes })
+    }
 }
 
 impl Plan {
@@ -32,7 +92,25 @@ impl Plan {
             }
             (None, _) => None,
         };
-        Ok(Plan { base: study, design })
+        let index = match &design {
+            Some(d) => Some(Arc::new(CaseIndex::new(&study, d)?)),
+            None => None,
+        };
+        Ok(Plan { base: study, design, index })
+    }
+
+    /// Cases in all (without running or building anything).
+    pub fn case_count(&self) -> usize {
+        match &self.index {
+            Some(i) => i.cases,
+            None => self.base.machine.speed_rpm.values().len() * self.base.designs().len(),
+        }
+    }
+
+    /// "2220 candidates (3180 dropped by constraints)".
+    pub fn count_line(&self) -> String {
+        let (n, _, dropped) = counts(self);
+        format!("{n} candidate{} ({dropped} dropped by constraints)", if n == 1 { "" } else { "s" })
     }
 
     /// Reads, validates and resolves a study file.
@@ -113,15 +191,196 @@ fn case_label(study: &Study, d: &Design, speed_rpm: f64) -> String {
     }
 }
 
+/// One case of a study, before its study is built: what [`for_each_case`] streams.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CaseRef {
+    /// The case's id (see [`cases`]).
+    pub candidate_id: usize,
+    /// The design point it comes from (a sweep), or its position in the case list (none).
+    pub point: usize,
+    /// Crank speed, rpm.
+    pub speed_rpm: f64,
+    /// Which of the point's hybrid designs (`None`: the conventional baseline).
+    pub design: Option<usize>,
+}
+
+/// Streams the cases `wanted` selects (by id), in id order, to `f` — without building any
+/// candidate's study and holding nothing per case. `f` returns whether to go on.
+pub fn for_each_case<E: From<StudyError>>(plan: &Plan, wanted: impl Fn(usize) -> bool, mut f: impl FnMut(CaseRef) -> Result<bool, E>) -> Result<(), E> {
+    let (Some(d), Some(ix)) = (&plan.design, &plan.index) else {
+        for c in plain_cases(&plan.base) {
+            if wanted(c.candidate_id) && !f(CaseRef { candidate_id: c.candidate_id, point: c.candidate_id, speed_rpm: c.speed_rpm, design: Some(c.candidate_id) })? {
+                return Ok(());
+            }
+        }
+        return Ok(());
+    };
+    for (id, &(k, sp)) in ix.baselines.iter().enumerate() {
+        if wanted(id) && !f(CaseRef { candidate_id: id, point: k, speed_rpm: sp, design: None })? {
+            return Ok(());
+        }
+    }
+    let mut id = ix.baselines.len();
+    for r in d.kept() {
+        let (k, pt) = r?;
+        let (n, speeds) = &ix.shapes[&d.shape_identity(&pt)];
+        let swept = d.swept_speed(&pt);
+        let speeds: &[f64] = match &swept {
+            Some(s) => std::slice::from_ref(s),
+            None => speeds,
+        };
+        if *n == 0 {
+            continue;
+        }
+        for &sp in speeds {
+            for j in 0..*n {
+                if wanted(id) && !f(CaseRef { candidate_id: id, point: k, speed_rpm: sp, design: Some(j) })? {
+                    return Ok(());
+                }
+                id += 1;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Turns streamed [`CaseRef`]s into [`Case`]s. With `build`, each candidate's study is
+/// parsed and validated (once per point: consecutive cases of one point share it); without,
+/// `Case::study` is a study with the point's `[hybrid]` section but not necessarily its
+/// machine (what [`design_row`] reads: `oilfilm plan`), and machine keys are computed from
+/// the point's tree (both cached).
+pub struct CaseBuilder<'a> {
+    plan: &'a Plan,
+    build: bool,
+    plain: Vec<Case>,
+    last: Option<(usize, Arc<Study>, String)>,
+    designs: HashMap<u128, (Arc<Study>, Vec<Design>)>,
+    keys: HashMap<u128, String>,
+    buf: Vec<Level>,
+}
+
+impl<'a> CaseBuilder<'a> {
+    /// A builder for `plan`'s cases; `build`: candidate studies as they run.
+    pub fn new(plan: &'a Plan, build: bool) -> CaseBuilder<'a> {
+        let plain = if plan.design.is_none() { plain_cases(&plan.base) } else { vec![] };
+        CaseBuilder { plan, build, plain, last: None, designs: HashMap::new(), keys: HashMap::new(), buf: vec![] }
+    }
+
+    /// The case `r` refers to.
+    pub fn case(&mut self, r: &CaseRef) -> Result<Case, StudyError> {
+        let study = &self.plan.base;
+        let Some(d) = &self.plan.design else {
+            return Ok(self.plain[r.point].clone());
+        };
+        d.point_into(r.point, &mut self.buf);
+        let pt = &self.buf;
+        // Bounded caches: a continuous design parameter makes every point its own entry.
+        if self.designs.len() > 1 << 14 {
+            self.designs.clear();
+        }
+        if self.keys.len() > 1 << 16 {
+            self.keys.clear();
+        }
+        let (cs, key, designs): (Arc<Study>, String, Vec<Design>) = if self.build {
+            let (cs, key) = match &self.last {
+                Some((k, cs, key)) if *k == r.point => (cs.clone(), key.clone()),
+                _ => {
+                    let c = d.candidate(r.point, pt.clone())?;
+                    let cs = Arc::new(d.candidate_study(study, &c));
+                    self.last = Some((r.point, cs.clone(), c.machine_key.clone()));
+                    (cs, c.machine_key)
+                }
+            };
+            let designs = if r.design.is_some() { hybrid_designs(&cs) } else { vec![] };
+            (cs, key, designs)
+        } else {
+            let did = d.design_identity(pt);
+            if !self.designs.contains_key(&did) {
+                let c = d.candidate(r.point, pt.clone())?;
+                let cs = Arc::new(d.candidate_study(study, &c));
+                let ds = hybrid_designs(&cs);
+                self.keys.insert(d.machine_identity(pt), c.machine_key);
+                self.designs.insert(did, (cs, ds));
+            }
+            let mid = d.machine_identity(pt);
+            if !self.keys.contains_key(&mid) {
+                self.keys.insert(mid, d.machine_key_of(r.point, pt)?);
+            }
+            let (cs, ds) = &self.designs[&did];
+            let designs = if r.design.is_some() { ds.clone() } else { vec![] };
+            (cs.clone(), self.keys[&mid].clone(), designs)
+        };
+        let fmt = |v: &Value| match v {
+            Value::F64(x) => format!("{x}"),
+            Value::I64(x) => format!("{x}"),
+            Value::Str(s) => s.clone(),
+        };
+        Ok(match r.design {
+            None => {
+                let machine = d.columns(pt, true);
+                let msuffix: String = d.params.iter().zip(&machine).filter(|(p, _)| !p.design_level && p.column != "speed_rpm").map(|(p, (_, v))| format!(" {}={}", p.column, fmt(v))).collect();
+                let conv = Design::conventional();
+                let label = format!("{}{msuffix}", case_label(&cs, &conv, r.speed_rpm));
+                Case { candidate_id: r.candidate_id, label, speed_rpm: r.speed_rpm, design: conv, study: Some(cs), params: machine, machine_key: key }
+            }
+            Some(j) => {
+                let params = d.columns(pt, false);
+                // Label suffix: the machine parameters, and the hybrid settings the design
+                // label does not show (land ratio, orifice size…).
+                let suffix: String = d
+                    .params
+                    .iter()
+                    .zip(&params)
+                    .filter(|(p, _)| !p.design_level || p.name.contains('.') || matches!(p.name.as_str(), "land_ratio" | "orifice_diameter_m" | "orifice_length_m"))
+                    .filter(|(p, _)| p.column != "speed_rpm")
+                    .map(|(p, (_, v))| format!(" {}={}", p.column, fmt(v)))
+                    .collect();
+                let des = designs[j].clone();
+                let label = format!("{}{suffix}", case_label(&cs, &des, r.speed_rpm));
+                Case { candidate_id: r.candidate_id, label, speed_rpm: r.speed_rpm, design: des, study: Some(cs), params, machine_key: key }
+            }
+        })
+    }
+}
+
+/// The hybrid designs a candidate runs (every design of a study without `[hybrid]`).
+fn hybrid_designs(cs: &Study) -> Vec<Design> {
+    cs.designs().into_iter().filter(|x| cs.hybrid.is_none() || !x.rows.is_empty()).collect()
+}
+
 /// Every case of a study. Without `[sweep]`: speeds × designs (conventional first when
 /// included). With `[sweep]`: first one conventional baseline per distinct machine and
 /// speed (when `[hybrid]` includes the conventional bearing), then every candidate's
-/// speeds × hybrid designs; `candidate_id` numbers them in that order.
+/// speeds × hybrid designs; `candidate_id` numbers them in that order. Every candidate's
+/// study is built: for a large design stream [`for_each_case`] and build with
+/// [`CaseBuilder`] instead.
+///
+/// # Panics
+/// When a candidate's study fails to build (its parameters' levels were validated when the
+/// plan was made; a combination of levels can still be invalid).
 pub fn cases(plan: &Plan) -> Vec<Case> {
-    let study = &plan.base;
-    if let Some(d) = &plan.design {
-        return sweep_cases(study, d);
+    try_cases(plan).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// [`cases`], returning a candidate's build error.
+pub fn try_cases(plan: &Plan) -> Result<Vec<Case>, StudyError> {
+    if plan.design.is_none() {
+        return Ok(plain_cases(&plan.base));
     }
+    let mut b = CaseBuilder::new(plan, true);
+    let mut out = Vec::with_capacity(plan.case_count());
+    for_each_case(
+        plan,
+        |_| true,
+        |r| {
+            out.push(b.case(&r)?);
+            Ok::<bool, StudyError>(true)
+        },
+    )?;
+    Ok(out)
+}
+
+fn plain_cases(study: &Study) -> Vec<Case> {
     let designs = study.designs();
     let key = study.machine_key();
     let mut out = vec![];
@@ -132,49 +391,6 @@ pub fn cases(plan: &Plan) -> Vec<Case> {
         }
     }
     out
-}
-
-fn sweep_cases(study: &Study, d: &ResolvedDesign) -> Vec<Case> {
-    let with_baseline = study.hybrid.as_ref().is_some_and(|h| h.include_conventional);
-    let (mut baselines, mut out): (Vec<Case>, Vec<Case>) = (vec![], vec![]);
-    let fmt = |v: &Value| match v {
-        Value::F64(x) => format!("{x}"),
-        Value::I64(x) => format!("{x}"),
-        Value::Str(s) => s.clone(),
-    };
-    for c in &d.candidates {
-        let cs = Arc::new(d.candidate_study(study, c));
-        let params = d.columns(c, false);
-        let machine = d.columns(c, true);
-        // Label suffix: the machine parameters, and the hybrid settings the design label
-        // does not show (land ratio, orifice size…).
-        let suffix: String = d
-            .params
-            .iter()
-            .zip(&params)
-            .filter(|(p, _)| !p.design_level || p.name.contains('.') || matches!(p.name.as_str(), "land_ratio" | "orifice_diameter_m" | "orifice_length_m"))
-            .filter(|(p, _)| p.column != "speed_rpm")
-            .map(|(p, (_, v))| format!(" {}={}", p.column, fmt(v)))
-            .collect();
-        let msuffix: String = d.params.iter().zip(&machine).filter(|(p, _)| !p.design_level && p.column != "speed_rpm").map(|(p, (_, v))| format!(" {}={}", p.column, fmt(v))).collect();
-        let designs: Vec<Design> = cs.designs().into_iter().filter(|x| cs.hybrid.is_none() || !x.rows.is_empty()).collect();
-        for speed_rpm in cs.machine.speed_rpm.values() {
-            if with_baseline && cs.hybrid.is_some() && !baselines.iter().any(|b| b.machine_key == c.machine_key && b.speed_rpm == speed_rpm) {
-                let conv = Design::conventional();
-                let label = format!("{}{msuffix}", case_label(&cs, &conv, speed_rpm));
-                baselines.push(Case { candidate_id: 0, label, speed_rpm, design: conv, study: Some(cs.clone()), params: machine.clone(), machine_key: c.machine_key.clone() });
-            }
-            for des in &designs {
-                let label = format!("{}{suffix}", case_label(&cs, des, speed_rpm));
-                out.push(Case { candidate_id: 0, label, speed_rpm, design: des.clone(), study: Some(cs.clone()), params: params.clone(), machine_key: c.machine_key.clone() });
-            }
-        }
-    }
-    baselines.extend(out);
-    for (i, c) in baselines.iter_mut().enumerate() {
-        c.candidate_id = i;
-    }
-    baselines
 }
 
 /// Design columns of a case: id, label, speed, layout, rule, orifice rows, hybrid
@@ -310,29 +526,44 @@ impl std::fmt::Display for PlanReport {
     }
 }
 
-/// Counts of a study's cases: (candidates, baselines, dropped).
+/// Counts of a study's cases: (candidates, baselines, dropped) — from the plan's index,
+/// nothing built.
 pub fn counts(plan: &Plan) -> (usize, usize, usize) {
     let study = &plan.base;
-    let cases = cases(plan);
-    let baselines = if study.hybrid.is_some() { cases.iter().filter(|c| c.design.rows.is_empty()).count() } else { 0 };
-    (cases.len() - baselines, baselines, plan.design.as_ref().map_or(0, |d| d.dropped))
+    match &plan.index {
+        Some(ix) => {
+            let b = if study.hybrid.is_some() { ix.baselines.len() } else { 0 };
+            (ix.cases - b, b, ix.dropped)
+        }
+        None => {
+            let cases = plain_cases(study);
+            let baselines = if study.hybrid.is_some() { cases.iter().filter(|c| c.design.rows.is_empty()).count() } else { 0 };
+            (cases.len() - baselines, baselines, 0)
+        }
+    }
 }
+
+/// A results error, or a study error as one (for [`for_each_case`] in [`write_plan`]).
+struct Fail(ResultsError);
+
+impl From<StudyError> for Fail {
+    fn from(e: StudyError) -> Fail {
+        Fail(ResultsError::Shape(e.to_string()))
+    }
+}
+
+/// Rows per row group of a streamed `design.parquet`.
+const PLAN_ROW_GROUP: usize = 65_536;
 
 /// Writes the resolved design — one row per case as `run` would number them, with every
 /// parameter — to `<out>/design.parquet` (metadata: study name, hash, sampler, seed,
-/// counts), without running anything.
+/// counts), without running or building anything: cases are streamed in row groups of
+/// 65 536, so memory does not grow with the design.
 pub fn write_plan(plan: &Plan, out: &std::path::Path) -> Result<PlanReport, ResultsError> {
+    use polars::prelude::{DataFrame, KeyValueMetadata, ParquetWriter};
     let study = &plan.base;
-    let cases = cases(plan);
-    let rows: Vec<Row> = cases
-        .iter()
-        .map(|c| {
-            let mut r = design_row(study, c);
-            r.set("kind", if study.hybrid.is_some() && c.design.rows.is_empty() { "baseline" } else { "candidate" });
-            r
-        })
-        .collect();
     let (candidates, baselines, dropped) = counts(plan);
+    let n_cases = candidates + baselines;
     let d = plan.design.as_deref();
     let meta = vec![
         ("oilfilm_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
@@ -340,7 +571,7 @@ pub fn write_plan(plan: &Plan, out: &std::path::Path) -> Result<PlanReport, Resu
         ("study_hash".to_string(), study.hash()),
         ("sampler".to_string(), d.map_or("none", |d| d.sampler.as_str()).to_string()),
         ("seed".to_string(), d.map(|d| d.seed.to_string()).unwrap_or_default()),
-        ("points".to_string(), d.map_or(cases.len(), |d| d.points).to_string()),
+        ("points".to_string(), d.map_or(n_cases, |d| d.points).to_string()),
         ("candidates".to_string(), candidates.to_string()),
         ("dropped".to_string(), dropped.to_string()),
         ("baselines".to_string(), baselines.to_string()),
@@ -348,8 +579,69 @@ pub fn write_plan(plan: &Plan, out: &std::path::Path) -> Result<PlanReport, Resu
     ];
     std::fs::create_dir_all(out).map_err(|source| ResultsError::Io { path: out.to_path_buf(), source })?;
     let path = out.join("design.parquet");
-    write_parquet(&path, &mut to_frame(&rows)?, &meta)?;
-    Ok(PlanReport { candidates, baselines, dropped, cases: cases.len(), path, study_hash: study.hash(), seed: d.map(|d| d.seed) })
+    let tmp = path.with_extension("parquet.tmp");
+    let pe = |source| ResultsError::Polars { path: tmp.clone(), source };
+    let file = std::fs::File::create(&tmp).map_err(|source| ResultsError::Io { path: tmp.clone(), source })?;
+    let mut writer: Option<polars::io::parquet::write::BatchedWriter<std::fs::File>> = None;
+    let mut pending = Some((file, meta));
+    let mut schema: Option<polars::prelude::Schema> = None;
+    let mut rows: Vec<Row> = Vec::with_capacity(PLAN_ROW_GROUP);
+    let mut flush = |rows: &mut Vec<Row>| -> Result<(), ResultsError> {
+        if rows.is_empty() {
+            return Ok(());
+        }
+        let mut df: DataFrame = to_frame(rows)?;
+        rows.clear();
+        match &schema {
+            None => schema = Some((**df.schema()).clone()),
+            // Same columns and types in every row group (a column all-null in one group
+            // takes the first group's type).
+            Some(s) => {
+                let cols = s.iter().map(|(n, dt)| match df.column(n.as_str()) {
+                    Ok(c) if c.dtype() == dt => Ok(c.clone()),
+                    Ok(c) => c.cast(dt).map_err(|e| ResultsError::Shape(e.to_string())),
+                    Err(_) => Ok(polars::prelude::Column::full_null(n.clone(), df.height(), dt)),
+                });
+                df = DataFrame::new(df.height(), cols.collect::<Result<Vec<_>, _>>()?).map_err(|e| ResultsError::Shape(e.to_string()))?;
+            }
+        }
+        if writer.is_none() {
+            let (file, meta) = pending.take().expect("one writer");
+            let kv = KeyValueMetadata::from_static(meta);
+            writer = Some(ParquetWriter::new(file).with_key_value_metadata(Some(kv)).batched(schema.as_ref().expect("schema set")).map_err(pe)?);
+        }
+        writer.as_mut().expect("writer").write_batch(&df).map_err(pe)
+    };
+    let mut b = CaseBuilder::new(plan, false);
+    for_each_case(
+        plan,
+        |_| true,
+        |r| {
+            let c = b.case(&r)?;
+            let mut row = design_row(study, &c);
+            row.set("kind", if study.hybrid.is_some() && c.design.rows.is_empty() { "baseline" } else { "candidate" });
+            rows.push(row);
+            if rows.len() >= PLAN_ROW_GROUP {
+                flush(&mut rows).map_err(Fail)?;
+            }
+            Ok::<bool, Fail>(true)
+        },
+    )
+    .map_err(|e| e.0)?;
+    flush(&mut rows)?;
+    drop(flush);
+    match writer {
+        Some(w) => {
+            w.finish().map_err(pe)?;
+        }
+        None => {
+            // No case at all: an empty table with the metadata.
+            let (file, meta) = pending.take().expect("unused writer");
+            ParquetWriter::new(file).with_key_value_metadata(Some(KeyValueMetadata::from_static(meta))).finish(&mut DataFrame::empty()).map_err(pe)?;
+        }
+    }
+    std::fs::rename(&tmp, &path).map_err(|source| ResultsError::Io { path: path.clone(), source })?;
+    Ok(PlanReport { candidates, baselines, dropped, cases: n_cases, path, study_hash: study.hash(), seed: d.map(|d| d.seed) })
 }
 
 #[cfg(test)]

@@ -44,7 +44,7 @@
 
 use super::case::CaseOutcome;
 use super::execute::{Progress, backend_label, run_cases};
-use super::plan::{Case, Plan, Shard, ShardError, cases};
+use super::plan::{CaseBuilder, CaseRef, Plan, Shard, ShardError, for_each_case};
 use super::tables::{Status, cid, derive, field_rows, metadata, raw_summary_row, summary_frame, timeseries_ids, timeseries_rows, write_summary};
 use crate::results::{ResultsError, Row, concat_diagonal, frame_to_rows, parquet_metadata, read_parquet, to_frame, write_parquet};
 use crate::study::Study;
@@ -301,7 +301,7 @@ pub fn merge(dir: &Path, partial: bool) -> Result<MergeReport, SweepError> {
     let u = dir_union(dir)?.ok_or_else(|| SweepError::NoParts(dir.to_path_buf()))?;
     let have: HashSet<i64> = u.rows.iter().map(cid).collect();
     let plan = Plan::new(u.study.clone())?;
-    let want: Vec<i64> = cases(&plan).iter().map(|c| c.candidate_id as i64).collect();
+    let want: Vec<i64> = (0..plan.case_count() as i64).collect();
     let missing: Vec<i64> = want.iter().copied().filter(|i| !have.contains(i)).collect();
     if !missing.is_empty() && !partial {
         let mut m: Vec<String> = missing.iter().take(10).map(|i| i.to_string()).collect();
@@ -363,8 +363,10 @@ pub fn run(plan: &Plan, out: &Path, opts: &RunOptions) -> Result<RunReport, Swee
     let parts_dir = out.join("parts");
     std::fs::create_dir_all(&parts_dir).map_err(|source| ResultsError::Io { path: parts_dir.clone(), source })?;
     let shard = opts.shard;
-    let mine: Vec<Case> = cases(plan).into_iter().filter(|c| shard.owns(c.candidate_id)).collect();
-    let my_ids: HashSet<i64> = mine.iter().map(|c| c.candidate_id as i64).collect();
+    // This shard's ids, k ≡ i (mod n), are counted, never listed.
+    let total = plan.case_count();
+    let owned = if shard.index < total { (total - 1 - shard.index) / shard.count + 1 } else { 0 };
+    let mine = |id: i64| id >= 0 && (id as usize) < total && shard.owns(id as usize);
     let hash = study.hash();
     let mut done: HashSet<i64> = HashSet::new();
     for p in summary_parts(out)? {
@@ -377,22 +379,22 @@ pub fn run(plan: &Plan, out: &Path, opts: &RunOptions) -> Result<RunReport, Swee
             remove_part(&p)?;
             continue;
         }
-        let ids: Vec<i64> = frame_to_rows(&read_parquet(&p)?)?.iter().map(cid).collect();
+        let ids: Vec<i64> = part_ids(&p)?;
         if opts.resume {
-            done.extend(ids.into_iter().filter(|i| my_ids.contains(i)));
-        } else if ids.iter().any(|i| my_ids.contains(i)) {
+            done.extend(ids.into_iter().filter(|&i| mine(i)));
+        } else if ids.iter().any(|&i| mine(i)) {
             remove_part(&p)?;
         }
     }
-    let todo: Vec<Case> = mine.iter().filter(|c| !done.contains(&(c.candidate_id as i64))).cloned().collect();
+    let n_todo = owned - done.len();
     let backend = backend_label(study);
     let meta = metadata(study, &backend, shard);
     let run_id = format!("{:011x}{:05x}", std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_millis()).unwrap_or(0), std::process::id() & 0xfffff);
     let tag = if shard.count > 1 { format!("shard {shard}: ") } else { String::new() };
     if !done.is_empty() {
-        eprintln!("{tag}resume: {} of {} candidates already in {}, {} to run", done.len(), mine.len(), parts_dir.display(), todo.len());
+        eprintln!("{tag}resume: {} of {owned} candidates already in {}, {n_todo} to run", done.len(), parts_dir.display());
     }
-    let mut progress = Progress::new(todo.len(), opts.progress_s, &tag);
+    let mut progress = Progress::new(n_todo, opts.progress_s, &tag);
     let mut batch: Vec<CaseOutcome> = vec![];
     let mut seq = 0usize;
     let mut last_flush = Instant::now();
@@ -407,20 +409,55 @@ pub fn run(plan: &Plan, out: &Path, opts: &RunOptions) -> Result<RunReport, Swee
         batch.clear();
         Ok(())
     };
-    run_cases(study, &todo, |o| {
-        progress.finished(&o);
-        failed += o.result.is_err() as usize;
-        batch.push(o);
-        if batch.len() >= opts.batch_max || last_flush.elapsed().as_secs_f64() >= opts.flush_s {
-            flush(&mut batch, &mut seq)?;
-            last_flush = Instant::now();
+    // The shard's cases are streamed over the design and built (their studies parsed and
+    // validated) a chunk at a time, just before they run: memory holds one chunk.
+    let mut builder = CaseBuilder::new(plan, true);
+    let mut chunk: Vec<CaseRef> = Vec::with_capacity(RUN_CHUNK);
+    let mut run_chunk = |chunk: &mut Vec<CaseRef>| -> Result<(), SweepError> {
+        if chunk.is_empty() {
+            return Ok(());
         }
-        Ok::<(), SweepError>(())
-    })?;
+        let cases = chunk.iter().map(|r| builder.case(r)).collect::<Result<Vec<_>, _>>()?;
+        chunk.clear();
+        run_cases(study, &cases, |o| {
+            progress.finished(&o);
+            failed += o.result.is_err() as usize;
+            batch.push(o);
+            if batch.len() >= opts.batch_max || last_flush.elapsed().as_secs_f64() >= opts.flush_s {
+                flush(&mut batch, &mut seq)?;
+                last_flush = Instant::now();
+            }
+            Ok::<(), SweepError>(())
+        })
+    };
+    for_each_case(
+        plan,
+        |id| shard.owns(id) && !done.contains(&(id as i64)),
+        |r| {
+            chunk.push(r);
+            if chunk.len() >= RUN_CHUNK {
+                run_chunk(&mut chunk)?;
+            }
+            Ok::<bool, SweepError>(true)
+        },
+    )?;
+    run_chunk(&mut chunk)?;
+    drop(run_chunk);
     flush(&mut batch, &mut seq)?;
     progress.finish();
     let merged = if shard.count == 1 { Some(merge(out, false)?) } else { None };
-    Ok(RunReport { shard, owned: mine.len(), skipped: done.len(), ran: todo.len(), failed, parts_written: seq, merged })
+    Ok(RunReport { shard, owned, skipped: done.len(), ran: n_todo, failed, parts_written: seq, merged })
+}
+
+/// Cases built and run at a time by [`run`] (the parallel pool drains at each chunk's end).
+const RUN_CHUNK: usize = 1024;
+
+/// The candidate ids of a summary part (its `candidate_id` column only).
+fn part_ids(p: &Path) -> Result<Vec<i64>, ResultsError> {
+    let f = std::fs::File::open(p).map_err(|source| ResultsError::Io { path: p.to_path_buf(), source })?;
+    let df = ParquetReader::new(f).with_columns(Some(vec!["candidate_id".into()])).finish().map_err(|source| ResultsError::Polars { path: p.to_path_buf(), source })?;
+    let c = df.column("candidate_id").and_then(|c| c.cast(&DataType::Int64)).map_err(|e| ResultsError::Shape(e.to_string()))?;
+    Ok(c.i64().map_err(|e| ResultsError::Shape(e.to_string()))?.into_no_null_iter().collect())
 }
 
 /// Per-candidate lookup of derived rows (e.g. for printing).
