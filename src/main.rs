@@ -276,7 +276,9 @@ fn run_static(a: StaticArgs) -> Result<()> {
 }
 
 fn run_study(a: RunArgs) -> Result<()> {
+    let t_plan = std::time::Instant::now();
     let mut study = oilfilm::run::Plan::from_file(&a.study)?;
+    let planned_s = t_plan.elapsed().as_secs_f64();
     if let Some(b) = a.backend {
         study.film.backend = b;
     }
@@ -296,16 +298,11 @@ fn run_study(a: RunArgs) -> Result<()> {
     let sh = if shard.count > 1 { format!(", shard {shard}: {mine} of them") } else { String::new() };
     if let Some(d) = &study.design {
         let (candidates, baselines, dropped) = oilfilm::run::plan::counts(&study);
-        eprintln!("oilfilm run: {} points: {candidates} candidates ({dropped} dropped by constraints), {baselines} conventional baseline(s)", d.points);
+        eprintln!("oilfilm run: {} points: {candidates} candidates ({dropped} dropped by constraints), {baselines} conventional baseline(s); planned in {planned_s:.2} s", d.points);
     }
     eprintln!(
         "oilfilm run: {} — {} case(s){sh}, film {:?}/{:?}, solver {:?}, {} steps per cycle",
-        study.study.name,
-        total,
-        study.film.model,
-        study.film.cavitation,
-        study.film.solver,
-        study.integration.steps_per_cycle
+        study.study.name, total, study.film.model, study.film.cavitation, study.film.solver, study.integration.steps_per_cycle
     );
     let t0 = std::time::Instant::now();
     let opts = oilfilm::run::RunOptions { shard, resume: a.resume, flush_s: a.flush_s, ..Default::default() };
@@ -411,6 +408,11 @@ fn main() {
             Ok(())
         })(),
     };
+    if std::env::var_os("OILFILM_PEAK_RSS").is_some() {
+        // Memory checks (tests/design.rs, the README's table): the kernel's high-water mark.
+        let hwm = std::fs::read_to_string("/proc/self/status").ok().and_then(|s| s.lines().find(|l| l.starts_with("VmHWM:")).map(|l| l.trim_start_matches("VmHWM:").trim().to_string()));
+        eprintln!("oilfilm: peak RSS (VmHWM) {}", hwm.unwrap_or_else(|| "unknown".into()));
+    }
     if let Err(e) = r {
         // One clear line (with its causes), never a backtrace or panic.
         eprintln!("error: {e:#}");

@@ -447,3 +447,81 @@ fn ten_thousand_point_samples_keep_ids_parameters_and_studies() {
         assert_eq!(cases_hash(&bundled(f)), (n, h.to_string()), "{f}");
     }
 }
+
+/// The 3-parameter factorial of issue #19 (layout a, R1; clearance × viscosity × land
+/// ratio, `n` levels each, one constraint): n³ points.
+pub fn scale_study(n: usize) -> String {
+    format!(
+        "[study]\nname = \"scale{n}\"\n[machine]\npreset = \"engine\"\nspeed_rpm = 3000\n[bearing]\nradius_m = 0.030\nwidth_m = 0.045\nclearance_m = 30e-6\nviscosity_pa_s = 0.005\n[film]\ngrid = \"36x9\"\n[integration]\nsteps_per_cycle = 72\n[hybrid]\nland_ratio = 0.2\norifice_diameter_m = 3e-3\norifice_length_m = 25e-3\ninclude_conventional = true\nlayouts = [{{ name = \"a\", angles_deg = [180] }}]\nrules = [{{ kind = \"preset\", name = \"R1\", p_high_mpa = 10, p_low_mpa = 5 }}]\n[sweep]\nconstraints = [\"land_ratio < 0.39 or viscosity_pa_s < 0.009\"]\n[sweep.parameters]\nclearance_m = {{ min = 20e-6, max = 40e-6, steps = {n} }}\nviscosity_pa_s = {{ min = 0.004, max = 0.01, steps = {n} }}\nland_ratio = {{ min = 0.1, max = 0.4, steps = {n} }}\n"
+    )
+}
+
+/// Runs the CLI with `OILFILM_PEAK_RSS=1`: (wall s, peak RSS MB, stdout, stderr).
+fn peak_rss(args: &[&str]) -> (f64, f64, String, String) {
+    let t0 = std::time::Instant::now();
+    let o = Command::new(env!("CARGO_BIN_EXE_oilfilm")).args(args).env("OILFILM_PEAK_RSS", "1").output().unwrap();
+    let wall = t0.elapsed().as_secs_f64();
+    let (out, err) = (String::from_utf8_lossy(&o.stdout).to_string(), String::from_utf8_lossy(&o.stderr).to_string());
+    assert!(o.status.success(), "{args:?}: {err}");
+    let kb: f64 = err.lines().find_map(|l| l.strip_prefix("oilfilm: peak RSS (VmHWM) ")).and_then(|v| v.trim_end_matches(" kB").trim().parse().ok()).unwrap_or_else(|| panic!("no VmHWM line: {err}"));
+    (wall, kb / 1024.0, out, err)
+}
+
+/// Issue #19's memory goals, measured by the kernel (VmHWM): `oilfilm plan` of a
+/// 10⁶-point factorial with one constraint stays under 300 MB (it streams design.parquet),
+/// and a shard of a 10⁷-point design that runs one cheap case under 200 MB (it streams
+/// over the index space and holds only its own cases). Wall times are printed (the bench
+/// and the README's table are the place for time; this machine is shared).
+#[test]
+fn plan_and_shard_memory_do_not_grow_with_the_design() {
+    let dir = std::env::temp_dir().join(format!("oilfilm-scale-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f6 = dir.join("s100.toml");
+    std::fs::write(&f6, scale_study(100)).unwrap();
+    let (wall, mb, out, _) = peak_rss(&["plan", f6.to_str().unwrap(), "--out", dir.join("plan").to_str().unwrap()]);
+    println!("plan 10^6 points: {wall:.2} s, {mb:.0} MB");
+    assert!(out.contains("993200 candidates (6800 dropped by constraints), 10000 conventional baselines: 1003200 cases"), "{out}");
+    assert!(mb <= 300.0, "plan of 10^6 points: peak RSS {mb:.0} MB > 300 MB");
+    let df = ParquetReader::new(std::fs::File::open(dir.join("plan/design.parquet")).unwrap()).finish().unwrap();
+    assert_eq!(df.height(), 1_003_200);
+    let f7 = dir.join("s216.toml");
+    std::fs::write(&f7, scale_study(216)).unwrap();
+    let (wall, mb, _, err) = peak_rss(&["run", f7.to_str().unwrap(), "--out", dir.join("run").to_str().unwrap(), "--shard", "1/20000000"]);
+    println!("shard 1/20000000 of 216^3 = 10077696 points (one case): {wall:.2} s, {mb:.0} MB");
+    assert!(err.contains("10077696 points"), "{err}");
+    assert!(mb <= 200.0, "shard of a 10^7-point design: peak RSS {mb:.0} MB > 200 MB");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn index_addressed_samplers_equal_sequential_generation() {
+    use oilfilm::design::{LatinHypercube, Sobol};
+    for (n, d, seed) in [(1usize, 3usize, 0u64), (97, 6, 42), (1000, 2, 7)] {
+        let seq = latin_hypercube(n, d, seed);
+        let ix = LatinHypercube::new(n, d, seed);
+        for (i, p) in seq.iter().enumerate() {
+            for (k, &u) in p.iter().enumerate() {
+                assert_eq!(u.to_bits(), ix.unit(i, k).to_bits(), "lhs n={n} point {i} dim {k}");
+            }
+        }
+    }
+    let dims = oilfilm::design::SOBOL_MAX_DIMS;
+    for seed in [0u64, 5, 12345] {
+        let seq = sobol(4096, dims, seed);
+        let ix = Sobol::new(dims, seed);
+        for (i, p) in seq.iter().enumerate() {
+            for (k, &u) in p.iter().enumerate() {
+                assert_eq!(u.to_bits(), ix.unit(i, k).to_bits(), "sobol seed {seed} point {i} dim {k}");
+            }
+        }
+    }
+    // Far into the sequence, where the sequential generator would take 10^8 steps: the
+    // first 2^m points after any 2^m-aligned start also stratify every dimension.
+    let s = Sobol::new(4, 3);
+    let start = 1usize << 30;
+    for d in 0..4 {
+        let mut strata: Vec<usize> = (start..start + 256).map(|i| (s.unit(i, d) * 256.0) as usize).collect();
+        strata.sort();
+        assert_eq!(strata, (0..256).collect::<Vec<_>>(), "dim {d}");
+    }
+}

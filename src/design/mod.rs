@@ -1,5 +1,6 @@
 //! Design spaces: the `[sweep]` section of a study — swept parameters, samplers,
-//! constraints — resolved into a list of candidate studies.
+//! constraints — resolved into an index-addressed design: candidate k is computed from k
+//! alone and its study is built only when it is about to run.
 //!
 //! ```toml
 //! [sweep]
@@ -50,9 +51,20 @@
 //! constraint on a second row does not apply to one-row layouts — except `== none` /
 //! `!= none`, which test absence.
 //!
+//! **Scale.** A design holds nothing per point: factorial point k is k in mixed radix (the
+//! last axis fastest), Sobol' point k the XOR of the direction numbers of k's Gray code
+//! (with the seeded shift), LHS point k reads one seeded permutation per dimension (O(n)
+//! 32-bit integers) and SplitMix64's k-th jitter draw — all bit-identical to sequential
+//! generation, so candidate ids and values are those of the eager resolver before them.
+//! Each parameter's levels (a range at its ends) are validated once, written into the
+//! first kept point; constraints are evaluated on the values, without a study; a
+//! candidate's study is built ([`ResolvedDesign::candidate`]) when it runs. Up to
+//! [`MAX_POINTS`] points (LHS: [`MAX_LHS_POINTS`]).
+//!
 //! **Files.** `space` (this section as written: parameters, levels, how a point is written
-//! into the study), `samplers` (SplitMix64, Latin hypercube, Sobol'), `constraints`,
-//! `resolve` (sampling, constraints and validation into a [`ResolvedDesign`]) and `plan`
+//! into the study), `samplers` (SplitMix64, Latin hypercube, Sobol', sequential and by
+//! index), `constraints`, `resolve` (the index-addressed [`ResolvedDesign`], validation,
+//! building a candidate) and `plan`
 //! (`oilfilm plan`: counts and writes the cases; it uses the runner, not the rest of this
 //! module, and is meant to move to the run layer). Everything public is re-exported here.
 

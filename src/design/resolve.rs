@@ -259,10 +259,7 @@ impl ResolvedDesign {
         for (i, p) in self.params.iter().enumerate() {
             let probe: Vec<Level> = match &p.levels {
                 Levels::Discrete(v) => v.clone(),
-                Levels::Range { min, max, log, integer } => {
-                    let _ = log;
-                    [*min, *max].into_iter().map(|x| if *integer { Level::Int(x.round() as i64) } else { Level::Num(x) }).collect()
-                }
+                Levels::Range { min, max, integer, .. } => [*min, *max].into_iter().map(|x| if *integer { Level::Int(x.round() as i64) } else { Level::Num(x) }).collect(),
             };
             let mut seen: Vec<&Level> = vec![];
             for v in &probe {

@@ -552,13 +552,33 @@ impl From<StudyError> for Fail {
     }
 }
 
+/// A frame of rows that all have the first row's columns in its order (design rows do),
+/// built column by column without looking names up; `None` when they do not.
+fn same_shape_frame(rows: &[Row]) -> Option<polars::prelude::DataFrame> {
+    use polars::prelude::{Column, DataFrame};
+    let first = rows.first()?;
+    if rows.iter().any(|r| r.0.len() != first.0.len() || r.0.iter().zip(&first.0).any(|(a, b)| a.0 != b.0 || std::mem::discriminant(&a.1) != std::mem::discriminant(&b.1))) {
+        return None;
+    }
+    let mut cols = Vec::with_capacity(first.0.len());
+    for (i, (name, v)) in first.0.iter().enumerate() {
+        let col = match v {
+            Value::Str(_) => Column::new(name.as_str().into(), rows.iter().map(|r| if let Value::Str(s) = &r.0[i].1 { s.as_str() } else { "" }).collect::<Vec<_>>()),
+            Value::I64(_) => Column::new(name.as_str().into(), rows.iter().map(|r| if let Value::I64(x) = r.0[i].1 { x } else { 0 }).collect::<Vec<_>>()),
+            Value::F64(_) => Column::new(name.as_str().into(), rows.iter().map(|r| if let Value::F64(x) = r.0[i].1 { x } else { 0.0 }).collect::<Vec<_>>()),
+        };
+        cols.push(col);
+    }
+    DataFrame::new(rows.len(), cols).ok()
+}
+
 /// Rows per row group of a streamed `design.parquet`.
-const PLAN_ROW_GROUP: usize = 65_536;
+const PLAN_ROW_GROUP: usize = 16_384;
 
 /// Writes the resolved design — one row per case as `run` would number them, with every
 /// parameter — to `<out>/design.parquet` (metadata: study name, hash, sampler, seed,
 /// counts), without running or building anything: cases are streamed in row groups of
-/// 65 536, so memory does not grow with the design.
+/// 16 384, so memory does not grow with the design.
 pub fn write_plan(plan: &Plan, out: &std::path::Path) -> Result<PlanReport, ResultsError> {
     use polars::prelude::{DataFrame, KeyValueMetadata, ParquetWriter};
     let study = &plan.base;
@@ -586,50 +606,51 @@ pub fn write_plan(plan: &Plan, out: &std::path::Path) -> Result<PlanReport, Resu
     let mut pending = Some((file, meta));
     let mut schema: Option<polars::prelude::Schema> = None;
     let mut rows: Vec<Row> = Vec::with_capacity(PLAN_ROW_GROUP);
-    let mut flush = |rows: &mut Vec<Row>| -> Result<(), ResultsError> {
-        if rows.is_empty() {
-            return Ok(());
-        }
-        let mut df: DataFrame = to_frame(rows)?;
-        rows.clear();
-        match &schema {
-            None => schema = Some((**df.schema()).clone()),
-            // Same columns and types in every row group (a column all-null in one group
-            // takes the first group's type).
-            Some(s) => {
-                let cols = s.iter().map(|(n, dt)| match df.column(n.as_str()) {
-                    Ok(c) if c.dtype() == dt => Ok(c.clone()),
-                    Ok(c) => c.cast(dt).map_err(|e| ResultsError::Shape(e.to_string())),
-                    Err(_) => Ok(polars::prelude::Column::full_null(n.clone(), df.height(), dt)),
-                });
-                df = DataFrame::new(df.height(), cols.collect::<Result<Vec<_>, _>>()?).map_err(|e| ResultsError::Shape(e.to_string()))?;
+    {
+        let mut flush = |rows: &mut Vec<Row>| -> Result<(), ResultsError> {
+            if rows.is_empty() {
+                return Ok(());
             }
-        }
-        if writer.is_none() {
-            let (file, meta) = pending.take().expect("one writer");
-            let kv = KeyValueMetadata::from_static(meta);
-            writer = Some(ParquetWriter::new(file).with_key_value_metadata(Some(kv)).batched(schema.as_ref().expect("schema set")).map_err(pe)?);
-        }
-        writer.as_mut().expect("writer").write_batch(&df).map_err(pe)
-    };
-    let mut b = CaseBuilder::new(plan, false);
-    for_each_case(
-        plan,
-        |_| true,
-        |r| {
-            let c = b.case(&r)?;
-            let mut row = design_row(study, &c);
-            row.set("kind", if study.hybrid.is_some() && c.design.rows.is_empty() { "baseline" } else { "candidate" });
-            rows.push(row);
-            if rows.len() >= PLAN_ROW_GROUP {
-                flush(&mut rows).map_err(Fail)?;
+            let mut df: DataFrame = same_shape_frame(rows).map_or_else(|| to_frame(rows), Ok)?;
+            rows.clear();
+            match &schema {
+                None => schema = Some((**df.schema()).clone()),
+                // Same columns and types in every row group (a column all-null in one group
+                // takes the first group's type).
+                Some(s) => {
+                    let cols = s.iter().map(|(n, dt)| match df.column(n.as_str()) {
+                        Ok(c) if c.dtype() == dt => Ok(c.clone()),
+                        Ok(c) => c.cast(dt).map_err(|e| ResultsError::Shape(e.to_string())),
+                        Err(_) => Ok(polars::prelude::Column::full_null(n.clone(), df.height(), dt)),
+                    });
+                    df = DataFrame::new(df.height(), cols.collect::<Result<Vec<_>, _>>()?).map_err(|e| ResultsError::Shape(e.to_string()))?;
+                }
             }
-            Ok::<bool, Fail>(true)
-        },
-    )
-    .map_err(|e| e.0)?;
-    flush(&mut rows)?;
-    drop(flush);
+            if writer.is_none() {
+                let (file, meta) = pending.take().expect("one writer");
+                let kv = KeyValueMetadata::from_static(meta);
+                writer = Some(ParquetWriter::new(file).with_key_value_metadata(Some(kv)).batched(schema.as_ref().expect("schema set")).map_err(pe)?);
+            }
+            writer.as_mut().expect("writer").write_batch(&df).map_err(pe)
+        };
+        let mut b = CaseBuilder::new(plan, false);
+        for_each_case(
+            plan,
+            |_| true,
+            |r| {
+                let c = b.case(&r)?;
+                let mut row = design_row(study, &c);
+                row.set("kind", if study.hybrid.is_some() && c.design.rows.is_empty() { "baseline" } else { "candidate" });
+                rows.push(row);
+                if rows.len() >= PLAN_ROW_GROUP {
+                    flush(&mut rows).map_err(Fail)?;
+                }
+                Ok::<bool, Fail>(true)
+            },
+        )
+        .map_err(|e| e.0)?;
+        flush(&mut rows)?;
+    }
     match writer {
         Some(w) => {
             w.finish().map_err(pe)?;

@@ -413,36 +413,37 @@ pub fn run(plan: &Plan, out: &Path, opts: &RunOptions) -> Result<RunReport, Swee
     // validated) a chunk at a time, just before they run: memory holds one chunk.
     let mut builder = CaseBuilder::new(plan, true);
     let mut chunk: Vec<CaseRef> = Vec::with_capacity(RUN_CHUNK);
-    let mut run_chunk = |chunk: &mut Vec<CaseRef>| -> Result<(), SweepError> {
-        if chunk.is_empty() {
-            return Ok(());
-        }
-        let cases = chunk.iter().map(|r| builder.case(r)).collect::<Result<Vec<_>, _>>()?;
-        chunk.clear();
-        run_cases(study, &cases, |o| {
-            progress.finished(&o);
-            failed += o.result.is_err() as usize;
-            batch.push(o);
-            if batch.len() >= opts.batch_max || last_flush.elapsed().as_secs_f64() >= opts.flush_s {
-                flush(&mut batch, &mut seq)?;
-                last_flush = Instant::now();
+    {
+        let mut run_chunk = |chunk: &mut Vec<CaseRef>| -> Result<(), SweepError> {
+            if chunk.is_empty() {
+                return Ok(());
             }
-            Ok::<(), SweepError>(())
-        })
-    };
-    for_each_case(
-        plan,
-        |id| shard.owns(id) && !done.contains(&(id as i64)),
-        |r| {
-            chunk.push(r);
-            if chunk.len() >= RUN_CHUNK {
-                run_chunk(&mut chunk)?;
-            }
-            Ok::<bool, SweepError>(true)
-        },
-    )?;
-    run_chunk(&mut chunk)?;
-    drop(run_chunk);
+            let cases = chunk.iter().map(|r| builder.case(r)).collect::<Result<Vec<_>, _>>()?;
+            chunk.clear();
+            run_cases(study, &cases, |o| {
+                progress.finished(&o);
+                failed += o.result.is_err() as usize;
+                batch.push(o);
+                if batch.len() >= opts.batch_max || last_flush.elapsed().as_secs_f64() >= opts.flush_s {
+                    flush(&mut batch, &mut seq)?;
+                    last_flush = Instant::now();
+                }
+                Ok::<(), SweepError>(())
+            })
+        };
+        for_each_case(
+            plan,
+            |id| shard.owns(id) && !done.contains(&(id as i64)),
+            |r| {
+                chunk.push(r);
+                if chunk.len() >= RUN_CHUNK {
+                    run_chunk(&mut chunk)?;
+                }
+                Ok::<bool, SweepError>(true)
+            },
+        )?;
+        run_chunk(&mut chunk)?;
+    }
     flush(&mut batch, &mut seq)?;
     progress.finish();
     let merged = if shard.count == 1 { Some(merge(out, false)?) } else { None };
