@@ -54,12 +54,12 @@ impl CaseIndex {
             let (k, pt) = r?;
             kept += 1;
             let sid = d.shape_identity(&pt);
-            if !shapes.contains_key(&sid) {
+            if let std::collections::hash_map::Entry::Vacant(e) = shapes.entry(sid) {
                 let c = d.candidate(k, pt.clone())?;
                 let cs = d.candidate_study(base, &c);
                 hybrid = cs.hybrid.is_some();
                 let n = cs.designs().into_iter().filter(|x| cs.hybrid.is_none() || !x.rows.is_empty()).count();
-                shapes.insert(sid, (n, cs.machine.speed_rpm.values()));
+                e.insert((n, cs.machine.speed_rpm.values()));
             }
             let (n, speeds) = &shapes[&sid];
             let swept = d.swept_speed(&pt);
@@ -303,8 +303,8 @@ impl<'a> CaseBuilder<'a> {
                 self.designs.insert(did, (cs, ds));
             }
             let mid = d.machine_identity(pt);
-            if !self.keys.contains_key(&mid) {
-                self.keys.insert(mid, d.machine_key_of(r.point, pt)?);
+            if let std::collections::hash_map::Entry::Vacant(e) = self.keys.entry(mid) {
+                e.insert(d.machine_key_of(r.point, pt)?);
             }
             let (cs, ds) = &self.designs[&did];
             let designs = if r.design.is_some() { ds.clone() } else { vec![] };
