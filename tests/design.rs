@@ -399,7 +399,12 @@ fn cases_hash(s: &Study) -> (usize, String) {
     let cs = cases(s);
     let mut h = Fnv(0xcbf29ce484222325);
     for c in &cs {
-        write!(h, "{c:?}").unwrap();
+        // The hashes were written before `[integration]` gained `jacobian` and `step_splits`
+        // (issue #15, opt-in): at their defaults they are left out, so the text is the old one.
+        // A bundled sweep's candidates carry the study's path: hash it relative to the
+        // checkout, so the hash does not depend on where the repository lies.
+        let text = format!("{c:?}").replace("jacobian: Fresh, step_splits: 0, ", "").replace(env!("CARGO_MANIFEST_DIR"), "<repo>");
+        write!(h, "{text}").unwrap();
     }
     (cs.len(), format!("{:016x}", h.0))
 }
@@ -440,7 +445,9 @@ fn ten_thousand_point_samples_keep_ids_parameters_and_studies() {
         ("ice_chl", 3, "2c871a8352096bc8"),
         ("ice_hybrid_rules", 129, "ad198338ff9b4167"),
         ("ice_injector", 5, "3d14ee4a30c6f624"),
-        ("ice_design_space", 2221, "6431d204434d0d46"),
+        // Rehashed with the path made relative (the old-code hash embedded the writer's
+        // checkout path); the path-free samples above still match the old code's hashes.
+        ("ice_design_space", 2221, "15b3e7f7f304001f"),
         ("hrc_flexible", 2, "d8959176ac8c6850"),
     ];
     for (f, n, h) in want {
