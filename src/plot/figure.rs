@@ -313,6 +313,25 @@ where
     chart.configure_series_labels().position(pos).background_style(WHITE.mix(0.85)).border_style(BLACK.mix(0.5)).label_font((FONT, sz.legend)).draw().map_err(de)
 }
 
+/// Draws a chart's mesh in the house style: axis titles, tick labels at `xt`/`yt` (the
+/// axes' own ticks), a light grid. One place for every figure kind.
+pub(super) fn draw_mesh<'a, DB: DrawingBackend + 'a>(chart: &mut ChartContext<'a, DB, Cartesian2d<Axis, Axis>>, x_desc: &str, y_desc: &str, xt: &[f64], yt: &[f64], sz: Sizes) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style((FONT, sz.tick))
+        .axis_desc_style((FONT, sz.label))
+        .bold_line_style(BLACK.mix(0.12))
+        .x_label_formatter(&|v| tick_label(*v, xt))
+        .y_label_formatter(&|v| tick_label(*v, yt))
+        .draw()
+        .map_err(de)
+}
+
 /// Fills `root` white, draws `title` on top and `body` in the rest; returns what `body` does.
 pub(super) fn draw_titled<DB: DrawingBackend, T>(root: &DrawingArea<DB, Shift>, title: &str, body: impl FnOnce(&DrawingArea<DB, Shift>, Sizes) -> Result<T, String>) -> Result<T, String>
 where

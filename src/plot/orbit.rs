@@ -2,7 +2,7 @@
 //! (thesis Fig. 6.6, 6.17).
 
 use super::data::{Candidate, Results, study_name};
-use super::figure::{Body, DrawResult, FONT, Figure, Sizes, Ticked, color, crank_ticks, de, draw_legend, nice_ticks, segments, tick_label};
+use super::figure::{Body, DrawResult, FONT, Figure, Sizes, Ticked, color, crank_ticks, de, draw_legend, draw_mesh, nice_ticks, segments};
 use super::{PlotError, PlotKind};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -101,17 +101,7 @@ where
     let (xt, yt) = (ticks_for(rx), ticks_for(ry));
     let mut chart =
         ChartBuilder::on(area).margin(m).margin_right(m + 13).x_label_area_size(mb).y_label_area_size(ml).build_cartesian_2d((-rx..rx).ticked(xt.clone()), (-ry..ry).ticked(yt.clone())).map_err(de)?;
-    chart
-        .configure_mesh()
-        .x_desc("x, µm")
-        .y_desc("y, µm")
-        .label_style((FONT, sz.tick))
-        .axis_desc_style((FONT, sz.label))
-        .bold_line_style(BLACK.mix(0.12))
-        .x_label_formatter(&|v| tick_label(*v, &xt))
-        .y_label_formatter(&|v| tick_label(*v, &yt))
-        .draw()
-        .map_err(de)?;
+    draw_mesh(&mut chart, "x, µm", "y, µm", &xt, &yt, sz)?;
     // Clearance circle(s): one in black when all candidates share the clearance.
     let mut cs: Vec<(f64, Option<usize>)> = vec![];
     let same = orbits.iter().all(|o| (o.clearance_um - cmax).abs() <= 0.01 * cmax);

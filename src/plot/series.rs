@@ -3,7 +3,7 @@
 //! Fig. 6.5c, d, 6.8, 6.12, 6.15). The `injector` kind draws the same panels.
 
 use super::data::{Candidate, Results, Trace, study_name};
-use super::figure::{Body, DrawResult, FONT, Figure, Sizes, Ticked, color, crank_ticks, de, draw_legend, nice_ticks, padded_range, segments, tick_label};
+use super::figure::{Body, DrawResult, Figure, Sizes, Ticked, color, crank_ticks, de, draw_legend, draw_mesh, nice_ticks, padded_range, segments};
 use super::{PlotError, PlotKind};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -75,17 +75,7 @@ where
         .y_label_area_size(sz.label * 4.6)
         .build_cartesian_2d((p.x_range.0..p.x_range.1).ticked(xt.clone()), (y0..y1).ticked(yt.clone()))
         .map_err(de)?;
-    chart
-        .configure_mesh()
-        .x_desc(if x_desc { p.x_label.as_str() } else { "" })
-        .y_desc(p.y_label.as_str())
-        .label_style((FONT, sz.tick))
-        .axis_desc_style((FONT, sz.label))
-        .bold_line_style(BLACK.mix(0.12))
-        .x_label_formatter(&|v| tick_label(*v, &xt))
-        .y_label_formatter(&|v| tick_label(*v, &yt))
-        .draw()
-        .map_err(de)?;
+    draw_mesh(&mut chart, if x_desc { p.x_label.as_str() } else { "" }, p.y_label.as_str(), &xt, &yt, sz)?;
     for l in &p.lines {
         let c = color(l.color);
         let style = c.stroke_width(sz.line);

@@ -10,7 +10,7 @@
 
 use super::PlotError;
 use super::data::{candidates, f64_col, has, numeric_columns, require};
-use super::figure::{Axis, Body, DrawResult, FONT, Figure, RobustRange, Sizes, Ticked, axis_label, color, de, draw_in_memory, nice_ticks, padded_range, robust_range, save, tick_label};
+use super::figure::{Axis, Body, DrawResult, FONT, Figure, RobustRange, Sizes, Ticked, axis_label, color, de, draw_in_memory, draw_mesh, nice_ticks, padded_range, robust_range, save};
 use super::labels::{LabelBox, label_priority, pareto_front, place_labels};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -255,17 +255,7 @@ impl Sweep {
                 .y_label_area_size(sz.label * 4.6)
                 .build_cartesian_2d((x0..x1).ticked(xt.clone()), (y0..y1).ticked(yt.clone()))
                 .map_err(de)?;
-            chart
-                .configure_mesh()
-                .x_desc(self.x_label.as_str())
-                .y_desc("power saving, W")
-                .label_style((FONT, sz.tick))
-                .axis_desc_style((FONT, sz.label))
-                .bold_line_style(BLACK.mix(0.12))
-                .x_label_formatter(&|v| tick_label(*v, &xt))
-                .y_label_formatter(&|v| tick_label(*v, &yt))
-                .draw()
-                .map_err(de)?;
+            draw_mesh(&mut chart, self.x_label.as_str(), "power saving, W", &xt, &yt, sz)?;
             let (xr, yr) = chart.plotting_area().get_pixel_range();
             layout.plots.push(LabelBox { x: xr.start, y: yr.start, w: xr.end - xr.start, h: yr.end - yr.start });
             for g in 0..self.groups.len() {
@@ -286,17 +276,7 @@ impl Sweep {
                 .y_label_area_size(sz.label * 4.6)
                 .build_cartesian_2d((x0..x1).ticked(xt.clone()), (y0..y1).ticked(yt.clone()))
                 .map_err(de)?;
-            chart
-                .configure_mesh()
-                .x_desc("lowest h_min over the cycle, µm")
-                .y_desc("power saving, W")
-                .label_style((FONT, sz.tick))
-                .axis_desc_style((FONT, sz.label))
-                .bold_line_style(BLACK.mix(0.12))
-                .x_label_formatter(&|v| tick_label(*v, &xt))
-                .y_label_formatter(&|v| tick_label(*v, &yt))
-                .draw()
-                .map_err(de)?;
+            draw_mesh(&mut chart, "lowest h_min over the cycle, µm", "power saving, W", &xt, &yt, sz)?;
             let (xr, yr) = chart.plotting_area().get_pixel_range();
             let plot_box = LabelBox { x: xr.start, y: yr.start, w: xr.end - xr.start, h: yr.end - yr.start };
             layout.plots.push(plot_box);
