@@ -25,6 +25,8 @@ pub(super) struct Adaptive {
     /// The last three accepted (unwrapped crank angle deg, position, film p_max Pa),
     /// oldest first.
     pub(super) hist: Vec<(f64, [f64; 2], f64)>,
+    /// The accepted point before those three (angle, position): the cubic predictor's fourth.
+    pub(super) older: Option<(f64, [f64; 2])>,
 }
 
 impl Adaptive {
@@ -36,7 +38,7 @@ impl Adaptive {
             stop[(e.rem_euclid(cycle_deg) / dth).round() as usize % n] = true;
         }
         let kmax = cells_in(settings.max_step_deg, dth);
-        Adaptive { stop, kmax, tol: settings.position_tol_m, p_tol: settings.p_max_tol_rel, h_cells: 1.0, hist: Vec::with_capacity(3) }
+        Adaptive { stop, kmax, tol: settings.position_tol_m, p_tol: settings.p_max_tol_rel, h_cells: 1.0, hist: Vec::with_capacity(3), older: None }
     }
     /// The step control of cycle `cycle`: the settings', or for the cycle from rest the
     /// coarser one of [`CycleSettings::first_cycle_step_factor`] f (steps up to f times
@@ -67,6 +69,19 @@ impl Adaptive {
         let (l0, l1, l2) = self.basis(th)?;
         let (x0, x1, x2) = (self.hist[0].1, self.hist[1].1, self.hist[2].1);
         Some([l0 * x0[0] + l1 * x1[0] + l2 * x2[0], l0 * x0[1] + l1 * x1[1] + l2 * x2[1]])
+    }
+    /// The cubic through the last four accepted positions at crank angle `th`: Newton's
+    /// starting point (the quadratic's miss stays the error estimate).
+    pub(super) fn extrapolate_cubic(&self, th: f64) -> Option<[f64; 2]> {
+        let (ta, xa) = self.older?;
+        let pts = [(ta, xa), (self.hist.first()?.0, self.hist[0].1), (self.hist.get(1)?.0, self.hist[1].1), (self.hist.get(2)?.0, self.hist[2].1)];
+        let mut out = [0.0; 2];
+        for (i, (ti, xi)) in pts.iter().enumerate() {
+            let l: f64 = pts.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, (tj, _))| (th - tj) / (ti - tj)).product();
+            out[0] += l * xi[0];
+            out[1] += l * xi[1];
+        }
+        Some(out)
     }
     /// The Lagrange basis of the last three accepted angles at `th`.
     pub(super) fn basis(&self, th: f64) -> Option<(f64, f64, f64)> {
@@ -145,7 +160,8 @@ impl Adaptive {
         let next = if k < self.cells() && grow >= 1.0 { self.h_cells.max(next) } else { next };
         self.h_cells = next.clamp(1.0, self.kmax as f64);
         if self.hist.len() == 3 {
-            self.hist.remove(0);
+            let (t, x, _) = self.hist.remove(0);
+            self.older = Some((t, x));
         }
         self.hist.push((th, x, p_max));
     }
@@ -223,6 +239,22 @@ mod tests {
         }
         let g = ad.extrapolate(5.0).unwrap();
         assert!((g[0] - 25.0).abs() < 1e-12 && (g[1] - 15.0).abs() < 1e-12, "{g:?}");
+    }
+
+    #[test]
+    fn cubic_start_is_exact_for_a_cubic_path_and_needs_four_points() {
+        let settings = CycleSettings { steps: Steps::Adaptive, ..Default::default() };
+        let mut ad = Adaptive::new(&settings, 720, 720.0, &[]);
+        let f = |t: f64| [t * t * t - 2.0 * t, 0.5 * t * t * t + t * t];
+        for (i, t) in [1.0, 2.0, 4.0].into_iter().enumerate() {
+            ad.accept(t, f(t), 0.0, 1, None);
+            assert!(ad.extrapolate_cubic(7.0).is_none(), "{i} points");
+        }
+        ad.accept(5.0, f(5.0), 0.0, 1, None);
+        let (c, q) = (ad.extrapolate_cubic(7.0).unwrap(), ad.extrapolate(7.0).unwrap());
+        assert!((c[0] - f(7.0)[0]).abs() < 1e-9 && (c[1] - f(7.0)[1]).abs() < 1e-9, "{c:?}");
+        // The quadratic (the error estimate's predictor) misses a cubic path.
+        assert!((q[0] - f(7.0)[0]).abs() > 1.0, "{q:?}");
     }
 
     #[test]
