@@ -1,7 +1,8 @@
 //! Engine, conventional, 3000 rpm, 90×21 grid, to a periodic orbit on one core: wall time
 //! and film solves per cycle for the thesis's Heun scheme and the Newton scheme (fresh and
 //! Broyden Jacobian, adaptive steps, issue #15), in the same run (`cargo bench --bench
-//! cycle -- newton` skips Heun); and a hybrid R1 candidate through the run layer, fixed
+//! cycle -- newton` skips Heun), each adaptive and fixed also with the SOR's opt-in
+//! axial-mode correction (`_axial`); and a hybrid R1 candidate through the run layer, fixed
 //! and adaptive (`-- r1`). Figures go to the README.
 mod common;
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -24,13 +25,16 @@ fn engine(c: &mut Criterion) {
         ("newton_720", CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, ..Default::default() }),
         ("newton_720_broyden", CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, jacobian: Jacobian::Broyden, ..Default::default() }),
         ("newton_720_adaptive", CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, jacobian: Jacobian::Broyden, steps: Steps::Adaptive, ..Default::default() }),
+        ("newton_720_axial", CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, ..Default::default() }),
+        ("newton_720_adaptive_axial", CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, jacobian: Jacobian::Broyden, steps: Steps::Adaptive, ..Default::default() }),
         ("heun_48000", CycleSettings { scheme: Scheme::Heun, steps_per_cycle: 48_000, ..Default::default() }),
     ] {
         let mut solves = (0, 0);
         g.bench_function(name, |bench| {
             bench.iter(|| {
                 pool.install(|| {
-                    let mut sor = make_backend(SolverKind::Sor, SolverParams::default()).unwrap();
+                    // `_axial`: the SOR's opt-in axial-mode correction (`SolverParams::axial_correction`).
+                    let mut sor = make_backend(SolverKind::Sor, SolverParams { axial_correction: name.ends_with("_axial"), ..SolverParams::default() }).unwrap();
                     let mut film = |_d: f64, s: &JournalState| sor.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap();
                     let r = run_cycle(&mech, &p, 3000.0, &mut film, &settings, b.clearance_m).unwrap();
                     solves = (r.film_solves, r.cycles);
@@ -54,8 +58,13 @@ fn hybrid_r1(c: &mut Criterion) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let mut g = c.benchmark_group("engine_hybrid_r1_3000rpm_90x21");
     g.sample_size(10).measurement_time(Duration::from_secs(20)).warm_up_time(Duration::from_millis(1));
-    for (name, extra) in [("fixed_720", ""), ("adaptive_720", "steps = \"adaptive\"\njacobian = \"broyden\"\n")] {
-        let plan = Plan::from_str_named(&common::ice_hybrid_text(extra, designs), "bench_r1.toml").unwrap();
+    for (name, extra, solver) in [
+        ("fixed_720", "", ""),
+        ("adaptive_720", "steps = \"adaptive\"\njacobian = \"broyden\"\n", ""),
+        ("adaptive_720_axial", "steps = \"adaptive\"\njacobian = \"broyden\"\n", "[film.solver_params]\naxial_correction = true\n"),
+    ] {
+        let text = common::ice_hybrid_text(extra, designs).replace("[integration]", &format!("{solver}[integration]"));
+        let plan = Plan::from_str_named(&text, "bench_r1.toml").unwrap();
         let cs = cases(&plan);
         assert_eq!(cs.len(), 1);
         let mut solves = (0, 0);

@@ -52,9 +52,14 @@ fn split_sor_iterates_are_bit_identical_to_the_scalar_reference() {
                 for (eps, psi) in [(0.05f64, 0.3f64), (0.6, 1.0), (0.9, 4.0)] {
                     let c = b.clearance_m;
                     let st = JournalState { x_m: eps * c * psi.cos(), y_m: eps * c * psi.sin(), vx_m_s: 1e-4, vy_m_s: -2e-4, omega_rad_s: 2.0 * PI * 25.0 };
-                    let (_, cold) = same(&b, spec, &o, &st, &p_inj, &vec![0.0; n], &tight);
-                    let st2 = JournalState { x_m: st.x_m * 1.001, ..st };
-                    same(&b, spec, &o, &st2, &p_inj, &cold, &prm);
+                    // Plain, and with the axial-mode correction (applied to the natural-order
+                    // field at the same sweeps in both solvers).
+                    for axial_correction in [false, true] {
+                        let (tight, prm) = (SolverParams { axial_correction, ..tight }, SolverParams { axial_correction, ..prm });
+                        let (_, cold) = same(&b, spec, &o, &st, &p_inj, &vec![0.0; n], &tight);
+                        let st2 = JournalState { x_m: st.x_m * 1.001, ..st };
+                        same(&b, spec, &o, &st2, &p_inj, &cold, &prm);
+                    }
                 }
             }
         }
@@ -255,4 +260,49 @@ fn proptest_case_ld092_eps0() {
     let plu = lu.pressure_field(0).unwrap();
     println!("LU relative residual (clipped field) n/a; fx LU {} SOR {} (rel {:e}); F {}", a.force_x_n, b.force_x_n, (a.force_x_n - b.force_x_n) / a.force_n(), a.force_n());
     let _ = plu;
+}
+
+/// The axial-mode correction (opt-in for Gumbel, see `oilfilm::backend::sor`) reaches the
+/// plain SOR's solution — the same linear system — in fewer sweeps: on a plain, a periodic,
+/// a hybrid (orifices: the coefficients' departure from separability) and a two-axial-groove
+/// film. The identical-iterates test above runs with it off and on.
+#[test]
+fn axial_correction_reaches_the_plain_solution_in_fewer_sweeps() {
+    let plain = SolverParams { axial_correction: false, tolerance: 1e-12, max_iterations: 100_000, ..Default::default() };
+    let corrected = SolverParams { axial_correction: true, ..plain };
+    let grooves = Some(AxialGrooves { count: 2, angle_deg: 90.0, arc_deg: 20.0 });
+    for (name, spec, ld, angles, p_inj, boundary, grooves) in [
+        ("plain 90x21", GridSpec::default(), 0.75, vec![], vec![], CircumferentialBoundary::MaxGap, None),
+        ("periodic 90x21", GridSpec::default(), 0.75, vec![], vec![], CircumferentialBoundary::Periodic, None),
+        ("hybrid 60x15", GridSpec { n_theta: 60, n_z: 15 }, 0.5, vec![30.0, 200.0], vec![3e6, 8e6], CircumferentialBoundary::MaxGap, None),
+        ("grooved 90x21", GridSpec::default(), 0.5, vec![], vec![], CircumferentialBoundary::MaxGap, grooves),
+    ] {
+        let b = hybrid(ld, &angles);
+        let g = Grid::new(&b, spec).unwrap();
+        let o = FilmOptions { boundary, grooves, ..Default::default() };
+        for (eps, psi) in [(0.3f64, 0.3f64), (0.7, 2.0), (0.9, 4.0)] {
+            let c = b.clearance_m;
+            let st = JournalState { x_m: eps * c * psi.cos(), y_m: eps * c * psi.sin(), vx_m_s: 1e-4, vy_m_s: -2e-4, omega_rad_s: 2.0 * PI * 25.0 };
+            let s = Stencil::assemble(&b, &g, &o, &st, &p_inj).unwrap();
+            let (mut p1, mut p2) = (vec![0.0; g.len()], vec![0.0; g.len()]);
+            let i1 = sor_solve(&s, &mut p1, &plain).unwrap();
+            let i2 = sor_solve(&s, &mut p2, &corrected).unwrap();
+            let scale = p1.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let d = p1.iter().zip(&p2).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / scale;
+            // Both at a 1e-12 residual: the fields agree to ≈ 1e-10 of p_max.
+            assert!(d < 1e-9, "{name} ε {eps}: fields differ by {d:.2e} of p_max");
+            // Warm start from a nearby state, as in a cycle, to the default 1e-8.
+            let st2 = JournalState { x_m: st.x_m * 1.002, y_m: st.y_m * 0.999, ..st };
+            let s2 = Stencil::assemble(&b, &g, &o, &st2, &p_inj).unwrap();
+            let (mut w1, mut w2) = (p1.clone(), p1.clone());
+            let j1 = sor_solve(&s2, &mut w1, &SolverParams { tolerance: 1e-8, ..plain }).unwrap();
+            let j2 = sor_solve(&s2, &mut w2, &SolverParams { tolerance: 1e-8, ..corrected }).unwrap();
+            println!("{name} ε {eps}: cold {} → {} sweeps, warm {} → {} sweeps, fields within {d:.1e}", i1.iterations, i2.iterations, j1.iterations, j2.iterations);
+            assert!(i2.iterations < i1.iterations && j2.iterations <= j1.iterations, "{name} ε {eps}: cold {} vs {}, warm {} vs {}", i2.iterations, i1.iterations, j2.iterations, j1.iterations);
+            if grooves.is_none() && angles.is_empty() {
+                // The separable films: at least 1.7× fewer sweeps warm (2.2× measured at 90×21).
+                assert!((j2.iterations as f64) < j1.iterations as f64 / 1.7, "{name} ε {eps}: warm {} vs {}", j2.iterations, j1.iterations);
+            }
+        }
+    }
 }

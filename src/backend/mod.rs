@@ -52,6 +52,18 @@ pub struct SolverParams {
     /// Over-relaxation factor; `None` picks the estimated optimum per solve (see `sor`).
     #[serde(default)]
     pub omega: Option<f64>,
+    /// Gumbel solves on the CPU SOR: correct each column's error along the film's lowest
+    /// axial mode by a coarse cyclic-tridiagonal solve before the sweeps and every
+    /// `sor::CORRECT_EVERY` sweeps, with ω re-estimated for the next axial mode (see `sor`).
+    /// Default false (opt-in, `[film.solver_params] axial_correction = true`): on the
+    /// engine's plain 90×21 film the warm solves of a cycle take 38.6 sweeps instead of
+    /// 84.4 and the cycle 38–40 % less time, but on the bundled hybrid studies reduced to
+    /// 36×9 (refined at the orifices) its fixed cost (≈ 16 µs a solve, ≈ 20 sweeps of such a
+    /// grid) outweighs the sweeps it saves, and the pocket iteration of the supply model
+    /// took 9–113 % more film solves (issue #15, README). Ignored by `lu`, the GPU kernels,
+    /// Swift–Stieber and JFO. Left out of the serialised parameters at its default.
+    #[serde(default = "default_axial", skip_serializing_if = "is_default_axial")]
+    pub axial_correction: bool,
     /// Floating-point precision of the GPU kernels (ignored by the CPU backends, which are
     /// f64). Not read from `[film.solver_params]`: the study's `[film] precision` key and
     /// `--precision` set it (see `crate::study::FilmSection::set_precision`).
@@ -129,6 +141,12 @@ impl std::str::FromStr for Precision {
     }
 }
 
+fn default_axial() -> bool {
+    false
+}
+fn is_default_axial(v: &bool) -> bool {
+    *v == default_axial()
+}
 fn default_tol() -> f64 {
     1e-8
 }
@@ -138,7 +156,7 @@ fn default_max_iter() -> usize {
 
 impl Default for SolverParams {
     fn default() -> Self {
-        SolverParams { tolerance: default_tol(), max_iterations: default_max_iter(), omega: None, precision: Precision::Auto }
+        SolverParams { tolerance: default_tol(), max_iterations: default_max_iter(), omega: None, axial_correction: default_axial(), precision: Precision::Auto }
     }
 }
 

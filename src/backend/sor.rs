@@ -11,6 +11,20 @@
 //! (projected) solves cap ω at 1.9: near the free boundary the projection makes large ω
 //! oscillate.
 //!
+//! Axial-mode correction (Gumbel, `SolverParams::axial_correction`, opt-in): the film
+//! operator is separable — aE, aW = w_z(k)·f(j), aN, aS = wθ(j)H³(j)·g(k) — so its slowest
+//! error modes are each column's lowest axial mode φ(z) (the generalised eigenvector of the
+//! axial operator against w_z, found by inverse iteration) times a smooth function of Θ. SOR
+//! needs ≈ 11 sweeps per decade of residual for them on the engine's 90×21 grid. Before the
+//! first sweep and after every [`CORRECT_EVERY`] sweeps the field is corrected by
+//! p += φ(z)·c(Θ), with c from the Galerkin system (Pᵀ A P) c = Pᵀ r of the columns
+//! (P = φ per column: a cyclic tridiagonal system of Nθ unknowns), and ω is Young's value
+//! for the next axial mode (cos(2π/(Nz−1)) in the estimate below). The fixed point is the
+//! same linear system. Orifices, grooves and the film-start cut enter through the
+//! coefficients (the coarse system is built from them), so only the speed depends on the
+//! separability. Swift–Stieber (projected) and JFO solves are not corrected: the correction
+//! would ignore their complementarity.
+//!
 //! Convergence: the residual of each node is computed as it is updated (for the red
 //! half it is exact, for the black half it already sees the new red values), so the
 //! stopping test costs nothing extra; the solve stops when ‖r‖∞/‖b‖∞ < tolerance.
@@ -49,13 +63,180 @@ pub fn auto_omega(s: &Stencil) -> f64 {
     omega_estimate(s, false)
 }
 
+/// Sweeps between two axial-mode corrections of a Gumbel solve (see module docs). The
+/// lowest mode comes back only through the coefficients' departure from separability
+/// (orifices, the cut), slowly.
+pub const CORRECT_EVERY: usize = 16;
+
+/// Inverse iterations for the axial mode φ: the next mode's generalised eigenvalue is ≈ 4×
+/// the lowest's, so each iteration gains ≈ a factor 4 (12: ≈ 1e-7).
+const MODE_ITERATIONS: usize = 6;
+
+/// The ω a solve uses: the given one, else the estimate — for the next axial mode when the
+/// axial correction runs (its lowest mode is removed by the correction).
+fn solve_omega(s: &Stencil, params: &SolverParams) -> f64 {
+    params.omega.unwrap_or_else(|| if corrects(s, params) { omega_for_mode(s, false, 2.0) } else { auto_omega(s) })
+}
+
+/// Whether a solve gets the axial-mode correction.
+fn corrects(s: &Stencil, params: &SolverParams) -> bool {
+    params.axial_correction && s.cavitation == Cavitation::Gumbel && s.nz >= 5
+}
+
+/// Solves the tridiagonal system a·x[i−1] + b·x[i] + c·x[i+1] = r (a[0], c[n−1] unused).
+fn tridiagonal(a: &[f64], b: &[f64], c: &[f64], r: &[f64]) -> Vec<f64> {
+    let n = b.len();
+    let mut cp = vec![0.0; n];
+    let mut x = vec![0.0; n];
+    cp[0] = c[0] / b[0];
+    x[0] = r[0] / b[0];
+    for i in 1..n {
+        let m = b[i] - a[i] * cp[i - 1];
+        cp[i] = c[i] / m;
+        x[i] = (r[i] - a[i] * x[i - 1]) / m;
+    }
+    for i in (0..n - 1).rev() {
+        x[i] -= cp[i] * x[i + 1];
+    }
+    x
+}
+
+/// Solves the cyclic tridiagonal system with a[0] coupling x[n−1] and c[n−1] coupling x[0]
+/// (Sherman–Morrison over [`tridiagonal`]; plain when both corners are 0).
+fn cyclic_tridiagonal(a: &[f64], b: &[f64], c: &[f64], r: &[f64]) -> Vec<f64> {
+    let n = b.len();
+    let (alpha, beta) = (c[n - 1], a[0]);
+    if alpha == 0.0 && beta == 0.0 {
+        return tridiagonal(a, b, c, r);
+    }
+    let gamma = -b[0];
+    let mut bb = b.to_vec();
+    bb[0] -= gamma;
+    bb[n - 1] -= alpha * beta / gamma;
+    let x = tridiagonal(a, &bb, c, r);
+    let mut u = vec![0.0; n];
+    u[0] = gamma;
+    u[n - 1] = alpha;
+    let z = tridiagonal(a, &bb, c, &u);
+    let f = (x[0] + beta * x[n - 1] / gamma) / (1.0 + z[0] + beta * z[n - 1] / gamma);
+    x.iter().zip(&z).map(|(xi, zi)| xi - f * zi).collect()
+}
+
+/// The axial-mode correction of one Gumbel stencil (see module docs). Built from the
+/// stencil's separable factors, so that building it and applying it cost a few sweeps:
+/// with aE = w_z(k)·aeⱼ, aN = tⱼ·an_k (tⱼ = wθⱼH³ⱼ) and the orifice terms aO on their nodes,
+/// the column sums of φ·r are Bⱼ + aeⱼ·openⱼ·Q_{j+1} + awⱼ·openⱼ·Q_{j−1} − (aeⱼ + awⱼ)Qⱼ +
+/// tⱼTⱼ − Σ φ aO p, with Qⱼ = Σ_k φ_k w_z,k p_jk and Tⱼ = Σ_k ψ_k p_jk (ψ: the axial operator
+/// applied to φ, by summation by parts; the edges hold p = 0).
+struct AxialCorrection {
+    nt: usize,
+    nz: usize,
+    /// φ(z) per row, 0 on the edges.
+    phi: Vec<f64>,
+    /// φ_k·w_z,k and ψ_k per row.
+    phi_w: Vec<f64>,
+    psi: Vec<f64>,
+    /// Σ_k φ_k b_jk per column.
+    b: Vec<f64>,
+    /// Orifice-term nodes: (natural index, φ_k·aO).
+    orifice: Vec<(usize, f64)>,
+    /// The columns' Galerkin system: sub-, main and super-diagonal (cyclic).
+    lower: Vec<f64>,
+    diag: Vec<f64>,
+    upper: Vec<f64>,
+}
+
+impl AxialCorrection {
+    fn new(s: &Stencil) -> AxialCorrection {
+        let (nt, nz) = (s.nt, s.nz);
+        let m = nz - 2;
+        // φ: inverse iteration on T φ = λ W φ over the interior rows (T from aN/aS's row
+        // factors, W = w_z), from a constant start.
+        let ta: Vec<f64> = (1..nz - 1).map(|k| if k > 1 { -s.as_[k] } else { 0.0 }).collect();
+        let tb: Vec<f64> = (1..nz - 1).map(|k| s.an[k] + s.as_[k]).collect();
+        let tc: Vec<f64> = (1..nz - 1).map(|k| if k < nz - 2 { -s.an[k] } else { 0.0 }).collect();
+        let mut v = vec![1.0; m];
+        for _ in 0..MODE_ITERATIONS {
+            let r: Vec<f64> = (0..m).map(|i| s.wz[i + 1] * v[i]).collect();
+            v = tridiagonal(&ta, &tb, &tc, &r);
+            let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            v.iter_mut().for_each(|x| *x /= norm);
+        }
+        let mut phi = vec![0.0; nz];
+        phi[1..nz - 1].copy_from_slice(&v);
+        let phi_w: Vec<f64> = (0..nz).map(|k| phi[k] * s.wz[k]).collect();
+        // ψ_k = an_{k−1} φ_{k−1} + as_{k+1} φ_{k+1} − (an_k + as_k) φ_k on the interior rows.
+        let mut psi = vec![0.0; nz];
+        for k in 1..nz - 1 {
+            psi[k] = s.an[k - 1] * phi[k - 1] + s.as_[k + 1] * phi[k + 1] - (s.an[k] + s.as_[k]) * phi[k];
+        }
+        let sw: f64 = (1..nz - 1).map(|k| phi[k] * phi_w[k]).sum();
+        let st: f64 = (1..nz - 1).map(|k| -phi[k] * psi[k]).sum();
+        let sb: f64 = (1..nz - 1).map(|k| phi_w[k]).sum();
+        let mut diag: Vec<f64> = (0..nt).map(|j| (s.ae[j] + s.aw[j]) * sw + s.wth[j] * s.h3[j] * st).collect();
+        let upper: Vec<f64> = (0..nt).map(|j| -s.ae[j] * s.east_open[j] * sw).collect();
+        let lower: Vec<f64> = (0..nt).map(|j| -s.aw[j] * s.west_open[j] * sw).collect();
+        let mut b: Vec<f64> = (0..nt).map(|j| -s.src[j] * sb).collect();
+        let mut orifice = vec![];
+        for k in 1..nz - 1 {
+            for j in 0..nt {
+                let (a_o, id) = s.orifice_term(j, k);
+                if let Some(id) = id {
+                    diag[j] += phi[k] * phi[k] * a_o;
+                    b[j] += phi[k] * a_o * s.p_orifice[id];
+                    orifice.push((k * nt + j, phi[k] * a_o));
+                }
+            }
+        }
+        AxialCorrection { nt, nz, phi, phi_w, psi, b, orifice, lower, diag, upper }
+    }
+
+    /// p += φ(z)·c(Θ) with (Pᵀ A P) c = Pᵀ (b − A p) on the full-grid field `p`.
+    fn apply(&self, p: &mut [f64], s: &Stencil) {
+        let nt = self.nt;
+        let (mut q, mut t) = (vec![0.0; nt], vec![0.0; nt]);
+        for k in 1..self.nz - 1 {
+            let (fw, ps) = (self.phi_w[k], self.psi[k]);
+            for ((qj, tj), pj) in q.iter_mut().zip(t.iter_mut()).zip(&p[k * nt..(k + 1) * nt]) {
+                *qj += fw * pj;
+                *tj += ps * pj;
+            }
+        }
+        let mut rc: Vec<f64> = (0..nt)
+            .map(|j| {
+                let (je, jw) = (if j + 1 < nt { j + 1 } else { 0 }, if j > 0 { j - 1 } else { nt - 1 });
+                self.b[j] + s.ae[j] * s.east_open[j] * q[je] + s.aw[j] * s.west_open[j] * q[jw] - (s.ae[j] + s.aw[j]) * q[j] + s.wth[j] * s.h3[j] * t[j]
+            })
+            .collect();
+        for &(idx, w) in &self.orifice {
+            rc[idx % nt] -= w * p[idx];
+        }
+        let x = cyclic_tridiagonal(&self.lower, &self.diag, &self.upper, &rc);
+        if x.iter().any(|v| !v.is_finite()) {
+            return;
+        }
+        for k in 1..self.nz - 1 {
+            let f = self.phi[k];
+            for (pj, xj) in p[k * nt..(k + 1) * nt].iter_mut().zip(&x) {
+                *pj += f * xj;
+            }
+        }
+    }
+}
+
 /// Young's ω from the columns' local lowest-mode Jacobi factors, reduced by their mean
 /// (`use_max = false`, the CPU default) or their maximum (larger ω; the GPU's f32
 /// stopping test was validated with it).
 pub fn omega_estimate(s: &Stencil, use_max: bool) -> f64 {
+    omega_for_mode(s, use_max, 1.0)
+}
+
+/// [`omega_estimate`] for the `mode`-th axial mode (1: the lowest; 2 once the axial-mode
+/// correction removes the lowest).
+fn omega_for_mode(s: &Stencil, use_max: bool, mode: f64) -> f64 {
     let kmid = s.nz / 2;
     let ct = if s.cut.is_some() || !s.groove_edges.is_empty() { (PI / s.nt as f64).cos() } else { 1.0 };
-    let cz = (PI / (s.nz - 1) as f64).cos();
+    let cz = (mode * PI / (s.nz - 1) as f64).cos();
     let mut rho: f64 = 0.0;
     for j in 0..s.nt {
         let at = s.wz[kmid] * (s.ae[j] + s.aw[j]);
@@ -344,7 +525,17 @@ fn sweep<const PROJ: bool>(x: &mut [AVec<f64>; 2], h: &[Half; 2], l: &Layout, ro
 }
 
 #[inline(always)]
-fn iterate<const PROJ: bool>(x: &mut [AVec<f64>; 2], h: &[Half; 2], l: &Layout, s: &Stencil, omega: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
+#[allow(clippy::too_many_arguments)]
+fn iterate<const PROJ: bool>(
+    x: &mut [AVec<f64>; 2],
+    h: &[Half; 2],
+    l: &Layout,
+    s: &Stencil,
+    omega: f64,
+    params: &SolverParams,
+    corr: Option<&AxialCorrection>,
+    p: &mut [f64],
+) -> Result<SorInfo, FilmError> {
     let inv_scale = 1.0 / s.b_scale;
     let rows: Vec<[f64; 3]> = (0..l.nz).map(|p| l.row_of(p)).map(|k| [s.wz[k], s.an[k], s.as_[k]]).collect();
     let mut residual = f64::INFINITY;
@@ -356,6 +547,11 @@ fn iterate<const PROJ: bool>(x: &mut [AVec<f64>; 2], h: &[Half; 2], l: &Layout, 
         if residual < params.tolerance.max(s.residual_floor) {
             return Ok(SorInfo { iterations: it, residual, omega });
         }
+        if let Some(c) = corr.filter(|_| it % CORRECT_EVERY == 0) {
+            store(x, l, p);
+            c.apply(p, s);
+            load(p, l, x);
+        }
     }
     Err(FilmError::NoConvergence { iterations: params.max_iterations, residual, tolerance: params.tolerance })
 }
@@ -364,11 +560,25 @@ fn iterate<const PROJ: bool>(x: &mut [AVec<f64>; 2], h: &[Half; 2], l: &Layout, 
 /// that the coefficient build is vectorised with the same instruction set as the sweeps.
 #[inline(always)]
 fn solve_split(s: &Stencil, p: &mut [f64], omega: f64, params: &SolverParams) -> Result<SorInfo, FilmError> {
-    let (nt, nz) = (s.nt, s.nz);
-    let l = Layout::new(nt, nz);
+    let l = Layout::new(s.nt, s.nz);
     let h = [Half::new(s, &l, 0), Half::new(s, &l, 1)];
+    let corr = corrects(s, params).then(|| AxialCorrection::new(s));
+    if let Some(c) = &corr {
+        c.apply(p, s);
+    }
     let mut x = [AVec::zeros(l.len()), AVec::zeros(l.len())];
-    for k in 0..nz {
+    load(p, &l, &mut x);
+    let info = if s.cavitation == Cavitation::Reynolds { iterate::<true>(&mut x, &h, &l, s, omega, params, None, p) } else { iterate::<false>(&mut x, &h, &l, s, omega, params, corr.as_ref(), p) };
+    // The field is written back even on failure, as the reference does.
+    store(&x, &l, p);
+    info
+}
+
+/// The full-grid field `p` into the colour-split arrays (ghosts refreshed).
+#[inline(always)]
+fn load(p: &[f64], l: &Layout, x: &mut [AVec<f64>; 2]) {
+    let nt = 2 * l.m;
+    for k in 0..l.nz {
         let row = &p[k * nt..(k + 1) * nt];
         let (x0, x1) = x.split_at_mut(1);
         let (a, b) = (&mut x0[0][l.slot(0, k, 0)..][..l.m], &mut x1[0][l.slot(1, k, 0)..][..l.m]);
@@ -379,9 +589,13 @@ fn solve_split(s: &Stencil, p: &mut [f64], omega: f64, params: &SolverParams) ->
         x[0][l.slot(0, k, l.m)] = x[0][l.slot(0, k, 0)];
         x[1][l.slot(1, k, 0) - 1] = x[1][l.slot(1, k, l.m - 1)];
     }
-    let info = if s.cavitation == Cavitation::Reynolds { iterate::<true>(&mut x, &h, &l, s, omega, params) } else { iterate::<false>(&mut x, &h, &l, s, omega, params) };
-    // The field is written back even on failure, as the reference does.
-    for k in 0..nz {
+}
+
+/// The colour-split arrays back into the full-grid field `p`.
+#[inline(always)]
+fn store(x: &[AVec<f64>; 2], l: &Layout, p: &mut [f64]) {
+    let nt = 2 * l.m;
+    for k in 0..l.nz {
         let row = &mut p[k * nt..(k + 1) * nt];
         let (a, b) = (&x[0][l.slot(0, k, 0)..][..l.m], &x[1][l.slot(1, k, 0)..][..l.m]);
         for i in 0..l.m {
@@ -389,7 +603,6 @@ fn solve_split(s: &Stencil, p: &mut [f64], omega: f64, params: &SolverParams) ->
             row[2 * i + 1] = b[i];
         }
     }
-    info
 }
 
 /// The same loop compiled for AVX2 / AVX-512F. No FMA contraction happens (Rust never
@@ -437,7 +650,7 @@ pub fn sor_solve(s: &Stencil, p: &mut [f64], params: &SolverParams) -> Result<So
     let (nt, nz) = (s.nt, s.nz);
     debug_assert_eq!(p.len(), nt * nz);
     assert!(nt % 2 == 0 && nt >= 4 && nz >= 3, "red-black SOR needs an even Nθ ≥ 4 and Nz ≥ 3");
-    let omega = params.omega.unwrap_or_else(|| auto_omega(s));
+    let omega = solve_omega(s, params);
     if s.b_scale == 0.0 {
         p.iter_mut().for_each(|v| *v = 0.0);
         return Ok(SorInfo { iterations: 0, residual: 0.0, omega });
@@ -460,10 +673,15 @@ pub fn sor_solve(s: &Stencil, p: &mut [f64], params: &SolverParams) -> Result<So
 pub fn sor_solve_reference(s: &Stencil, p: &mut [f64], params: &SolverParams) -> Result<SorInfo, FilmError> {
     let (nt, nz) = (s.nt, s.nz);
     debug_assert_eq!(p.len(), nt * nz);
-    let omega = params.omega.unwrap_or_else(|| auto_omega(s));
+    let omega = solve_omega(s, params);
     if s.b_scale == 0.0 {
         p.iter_mut().for_each(|v| *v = 0.0);
         return Ok(SorInfo { iterations: 0, residual: 0.0, omega });
+    }
+    // The axial-mode correction at the same points as `sor_solve`'s (identical iterates).
+    let corr = corrects(s, params).then(|| AxialCorrection::new(s));
+    if let Some(c) = &corr {
+        c.apply(p, s);
     }
     // Per-node coefficients [aE·open, aW·open, aN, aS, 1/aP, b], packed so one node's
     // stencil is one 48-byte load; built once per solve (≈ the cost of one sweep).
@@ -524,6 +742,9 @@ pub fn sor_solve_reference(s: &Stencil, p: &mut [f64], params: &SolverParams) ->
         }
         if residual < params.tolerance.max(s.residual_floor) {
             return Ok(SorInfo { iterations: it, residual, omega });
+        }
+        if let Some(c) = corr.as_ref().filter(|_| it % CORRECT_EVERY == 0) {
+            c.apply(p, s);
         }
     }
     Err(FilmError::NoConvergence { iterations: params.max_iterations, residual, tolerance: params.tolerance })

@@ -21,6 +21,9 @@
 //! grid = "90x21"
 //! solver = "sor"               # lu | sor | gpu
 //! precision = "auto"           # GPU kernels: auto | f32 | f64 | mixed | mixed-ff
+//! [film.solver_params]          # optional
+//! tolerance = 1e-8             # SOR: relative residual
+//! axial_correction = false     # SOR, Gumbel: axial-mode coarse correction (≈ 2× fewer sweeps on plain films)
 //! [integration]
 //! scheme = "newton"            # newton | heun
 //! steps_per_cycle = 720
