@@ -178,13 +178,13 @@ impl AxialCorrection {
         let lower: Vec<f64> = (0..nt).map(|j| -s.aw[j] * s.west_open[j] * sw).collect();
         let mut b: Vec<f64> = (0..nt).map(|j| -s.src[j] * sb).collect();
         let mut orifice = vec![];
-        for k in 1..nz - 1 {
+        for (k, &f) in phi.iter().enumerate().take(nz - 1).skip(1) {
             for j in 0..nt {
                 let (a_o, id) = s.orifice_term(j, k);
                 if let Some(id) = id {
-                    diag[j] += phi[k] * phi[k] * a_o;
-                    b[j] += phi[k] * a_o * s.p_orifice[id];
-                    orifice.push((k * nt + j, phi[k] * a_o));
+                    diag[j] += f * f * a_o;
+                    b[j] += f * a_o * s.p_orifice[id];
+                    orifice.push((k * nt + j, f * a_o));
                 }
             }
         }
