@@ -21,20 +21,22 @@ fn engine(c: &mut Criterion) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let mut g = c.benchmark_group("engine_cycle_3000rpm_90x21");
     g.sample_size(10).measurement_time(Duration::from_secs(20)).warm_up_time(Duration::from_millis(1));
-    for (name, settings) in [
-        ("newton_720", CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, ..Default::default() }),
-        ("newton_720_broyden", CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, jacobian: Jacobian::Broyden, ..Default::default() }),
-        ("newton_720_adaptive", CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, jacobian: Jacobian::Broyden, steps: Steps::Adaptive, ..Default::default() }),
-        ("newton_720_axial", CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, ..Default::default() }),
-        ("newton_720_adaptive_axial", CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, jacobian: Jacobian::Broyden, steps: Steps::Adaptive, ..Default::default() }),
-        ("heun_48000", CycleSettings { scheme: Scheme::Heun, steps_per_cycle: 48_000, ..Default::default() }),
+    let fixed = CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, ..Default::default() };
+    let adaptive = CycleSettings { jacobian: Jacobian::Broyden, steps: Steps::Adaptive, ..fixed };
+    // The last field: the SOR's opt-in axial-mode correction (`SolverParams::axial_correction`).
+    for (name, settings, axial_correction) in [
+        ("newton_720", fixed, false),
+        ("newton_720_broyden", CycleSettings { jacobian: Jacobian::Broyden, ..fixed }, false),
+        ("newton_720_adaptive", adaptive, false),
+        ("newton_720_axial", fixed, true),
+        ("newton_720_adaptive_axial", adaptive, true),
+        ("heun_48000", CycleSettings { scheme: Scheme::Heun, steps_per_cycle: 48_000, ..Default::default() }, false),
     ] {
         let mut solves = (0, 0);
         g.bench_function(name, |bench| {
             bench.iter(|| {
                 pool.install(|| {
-                    // `_axial`: the SOR's opt-in axial-mode correction (`SolverParams::axial_correction`).
-                    let mut sor = make_backend(SolverKind::Sor, SolverParams { axial_correction: name.ends_with("_axial"), ..SolverParams::default() }).unwrap();
+                    let mut sor = make_backend(SolverKind::Sor, SolverParams { axial_correction, ..SolverParams::default() }).unwrap();
                     let mut film = |_d: f64, s: &JournalState| sor.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap();
                     let r = run_cycle(&mech, &p, 3000.0, &mut film, &settings, b.clearance_m).unwrap();
                     solves = (r.film_solves, r.cycles);

@@ -83,43 +83,77 @@ fn corrects(s: &Stencil, params: &SolverParams) -> bool {
     params.axial_correction && s.cavitation == Cavitation::Gumbel && s.nz >= 5
 }
 
-/// Solves the tridiagonal system a·x[i−1] + b·x[i] + c·x[i+1] = r (a[0], c[n−1] unused).
-fn tridiagonal(a: &[f64], b: &[f64], c: &[f64], r: &[f64]) -> Vec<f64> {
-    let n = b.len();
-    let mut cp = vec![0.0; n];
-    let mut x = vec![0.0; n];
-    cp[0] = c[0] / b[0];
-    x[0] = r[0] / b[0];
-    for i in 1..n {
-        let m = b[i] - a[i] * cp[i - 1];
-        cp[i] = c[i] / m;
-        x[i] = (r[i] - a[i] * x[i - 1]) / m;
-    }
-    for i in (0..n - 1).rev() {
-        x[i] -= cp[i] * x[i + 1];
-    }
-    x
+/// The tridiagonal matrix a·x[i−1] + b·x[i] + c·x[i+1] (a[0], c[n−1] unused), factorised
+/// once (Thomas) for many right-hand sides.
+struct Tridiagonal {
+    a: Vec<f64>,
+    /// The eliminated diagonal m_i = b_i − a_i·c′_{i−1} and c′_i = c_i / m_i.
+    m: Vec<f64>,
+    cp: Vec<f64>,
 }
 
-/// Solves the cyclic tridiagonal system with a[0] coupling x[n−1] and c[n−1] coupling x[0]
-/// (Sherman–Morrison over [`tridiagonal`]; plain when both corners are 0).
-fn cyclic_tridiagonal(a: &[f64], b: &[f64], c: &[f64], r: &[f64]) -> Vec<f64> {
-    let n = b.len();
-    let (alpha, beta) = (c[n - 1], a[0]);
-    if alpha == 0.0 && beta == 0.0 {
-        return tridiagonal(a, b, c, r);
+impl Tridiagonal {
+    fn new(a: &[f64], b: &[f64], c: &[f64]) -> Tridiagonal {
+        let n = b.len();
+        let (mut m, mut cp) = (vec![0.0; n], vec![0.0; n]);
+        m[0] = b[0];
+        cp[0] = c[0] / b[0];
+        for i in 1..n {
+            m[i] = b[i] - a[i] * cp[i - 1];
+            cp[i] = c[i] / m[i];
+        }
+        Tridiagonal { a: a.to_vec(), m, cp }
     }
-    let gamma = -b[0];
-    let mut bb = b.to_vec();
-    bb[0] -= gamma;
-    bb[n - 1] -= alpha * beta / gamma;
-    let x = tridiagonal(a, &bb, c, r);
-    let mut u = vec![0.0; n];
-    u[0] = gamma;
-    u[n - 1] = alpha;
-    let z = tridiagonal(a, &bb, c, &u);
-    let f = (x[0] + beta * x[n - 1] / gamma) / (1.0 + z[0] + beta * z[n - 1] / gamma);
-    x.iter().zip(&z).map(|(xi, zi)| xi - f * zi).collect()
+
+    fn solve(&self, r: &[f64]) -> Vec<f64> {
+        let n = self.m.len();
+        let mut x = vec![0.0; n];
+        x[0] = r[0] / self.m[0];
+        for i in 1..n {
+            x[i] = (r[i] - self.a[i] * x[i - 1]) / self.m[i];
+        }
+        for i in (0..n - 1).rev() {
+            x[i] -= self.cp[i] * x[i + 1];
+        }
+        x
+    }
+}
+
+/// The cyclic tridiagonal matrix, a[0] coupling x[n−1] and c[n−1] coupling x[0], factorised
+/// once: Sherman–Morrison over [`Tridiagonal`] (plain when both corners are 0).
+struct CyclicTridiagonal {
+    tri: Tridiagonal,
+    /// The rank-one part: z = T⁻¹u, β, γ and the denominator 1 + vᵀz.
+    rank_one: Option<(Vec<f64>, f64, f64, f64)>,
+}
+
+impl CyclicTridiagonal {
+    fn new(a: &[f64], b: &[f64], c: &[f64]) -> CyclicTridiagonal {
+        let n = b.len();
+        let (alpha, beta) = (c[n - 1], a[0]);
+        if alpha == 0.0 && beta == 0.0 {
+            return CyclicTridiagonal { tri: Tridiagonal::new(a, b, c), rank_one: None };
+        }
+        let gamma = -b[0];
+        let mut bb = b.to_vec();
+        bb[0] -= gamma;
+        bb[n - 1] -= alpha * beta / gamma;
+        let tri = Tridiagonal::new(a, &bb, c);
+        let mut u = vec![0.0; n];
+        u[0] = gamma;
+        u[n - 1] = alpha;
+        let z = tri.solve(&u);
+        let den = 1.0 + z[0] + beta * z[n - 1] / gamma;
+        CyclicTridiagonal { tri, rank_one: Some((z, beta, gamma, den)) }
+    }
+
+    fn solve(&self, r: &[f64]) -> Vec<f64> {
+        let x = self.tri.solve(r);
+        let Some((z, beta, gamma, den)) = &self.rank_one else { return x };
+        let n = x.len();
+        let f = (x[0] + beta * x[n - 1] / gamma) / den;
+        x.iter().zip(z).map(|(xi, zi)| xi - f * zi).collect()
+    }
 }
 
 /// The axial-mode correction of one Gumbel stencil (see module docs). Built from the
@@ -140,10 +174,8 @@ struct AxialCorrection {
     b: Vec<f64>,
     /// Orifice-term nodes: (natural index, φ_k·aO).
     orifice: Vec<(usize, f64)>,
-    /// The columns' Galerkin system: sub-, main and super-diagonal (cyclic).
-    lower: Vec<f64>,
-    diag: Vec<f64>,
-    upper: Vec<f64>,
+    /// The columns' Galerkin system Pᵀ A P, factorised.
+    coarse: CyclicTridiagonal,
 }
 
 impl AxialCorrection {
@@ -155,10 +187,11 @@ impl AxialCorrection {
         let ta: Vec<f64> = (1..nz - 1).map(|k| if k > 1 { -s.as_[k] } else { 0.0 }).collect();
         let tb: Vec<f64> = (1..nz - 1).map(|k| s.an[k] + s.as_[k]).collect();
         let tc: Vec<f64> = (1..nz - 1).map(|k| if k < nz - 2 { -s.an[k] } else { 0.0 }).collect();
+        let axial = Tridiagonal::new(&ta, &tb, &tc);
         let mut v = vec![1.0; m];
         for _ in 0..MODE_ITERATIONS {
             let r: Vec<f64> = (0..m).map(|i| s.wz[i + 1] * v[i]).collect();
-            v = tridiagonal(&ta, &tb, &tc, &r);
+            v = axial.solve(&r);
             let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
             v.iter_mut().for_each(|x| *x /= norm);
         }
@@ -188,7 +221,7 @@ impl AxialCorrection {
                 }
             }
         }
-        AxialCorrection { nt, nz, phi, phi_w, psi, b, orifice, lower, diag, upper }
+        AxialCorrection { nt, nz, phi, phi_w, psi, b, orifice, coarse: CyclicTridiagonal::new(&lower, &diag, &upper) }
     }
 
     /// p += φ(z)·c(Θ) with (Pᵀ A P) c = Pᵀ (b − A p) on the full-grid field `p`.
@@ -211,7 +244,7 @@ impl AxialCorrection {
         for &(idx, w) in &self.orifice {
             rc[idx % nt] -= w * p[idx];
         }
-        let x = cyclic_tridiagonal(&self.lower, &self.diag, &self.upper, &rc);
+        let x = self.coarse.solve(&rc);
         if x.iter().any(|v| !v.is_finite()) {
             return;
         }

@@ -73,8 +73,8 @@ impl Adaptive {
     /// The cubic through the last four accepted positions at crank angle `th`: Newton's
     /// starting point (the quadratic's miss stays the error estimate).
     pub(super) fn extrapolate_cubic(&self, th: f64) -> Option<[f64; 2]> {
-        let (ta, xa) = self.older?;
-        let pts = [(ta, xa), (self.hist.first()?.0, self.hist[0].1), (self.hist.get(1)?.0, self.hist[1].1), (self.hist.get(2)?.0, self.hist[2].1)];
+        let [(t1, x1, _), (t2, x2, _), (t3, x3, _)] = <[_; 3]>::try_from(self.hist.as_slice()).ok()?;
+        let pts = [self.older?, (t1, x1), (t2, x2), (t3, x3)];
         let mut out = [0.0; 2];
         for (i, (ti, xi)) in pts.iter().enumerate() {
             let l: f64 = pts.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, (tj, _))| (th - tj) / (ti - tj)).product();
