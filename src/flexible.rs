@@ -607,7 +607,7 @@ pub fn run_flexible_cycle(
         if prev.len() == orbit.len() {
             change = orbit.iter().zip(&prev).zip(bearings).map(|((o, p), b)| o.iter().zip(p).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f64::max) / b.clearance_m).fold(0.0, f64::max);
             if change < settings.periodic_tol {
-                let results = samples.into_iter().zip(bearings).map(|(s, b)| CycleResult { samples: s, cycles: cycle, film_solves: solves, clearance_m: b.clearance_m }).collect();
+                let results = samples.into_iter().zip(bearings).map(|(s, b)| CycleResult { samples: s, cycles: cycle, film_solves: solves, clearance_m: b.clearance_m, jumps: vec![] }).collect();
                 return Ok(FlexibleResult { bearings: results, crank_node: crank_trace, cycles: cycle, film_solves: solves });
             }
         }

@@ -278,6 +278,24 @@ pub enum RuleError {
 /// Largest cycle any rule may refer to (4-stroke ICE).
 const MAX_CYCLE_DEG: f64 = 720.0;
 
+/// Share of the attitude arc from `from_deg` over `d_deg` (signed, |d| ≤ 180) inside the
+/// inclusive window `[a, b]` (degrees, may wrap through 0); a point (`d_deg` below 10⁻⁹°)
+/// counts as [`in_window`].
+pub fn arc_share_in_window(from_deg: f64, d_deg: f64, a: f64, b: f64) -> f64 {
+    if d_deg.abs() < 1e-9 {
+        return if in_window(from_deg + d_deg, a, b, 360.0) { 1.0 } else { 0.0 };
+    }
+    if (b - a).abs() >= 360.0 - 1e-9 {
+        return 1.0;
+    }
+    let lo = (from_deg.min(from_deg + d_deg)).rem_euclid(360.0);
+    let hi = lo + d_deg.abs();
+    let (wa, wb) = { let wa = a.rem_euclid(360.0); let wb = if (b - 360.0).abs() < 1e-9 { 360.0 } else { b.rem_euclid(360.0) }; if wb >= wa { (wa, wb) } else { (wa, wb + 360.0) } };
+    // The arc lies within [0, 540); the window's copies one turn down and up cover it.
+    let inside: f64 = [-360.0, 0.0, 360.0].iter().map(|k| (hi.min(wb + k) - lo.max(wa + k)).max(0.0)).sum();
+    (inside / d_deg.abs()).clamp(0.0, 1.0)
+}
+
 /// True when `x` lies in the inclusive window `[a, b]` of a periodic axis of length
 /// `period`; `a > b` means the window wraps through the period end. A window covering the
 /// whole period (`b - a == period`) is always true.
@@ -467,6 +485,27 @@ impl InjectionRule {
         self.eval_mpa(input).0 * MPA
     }
 
+    /// Mean injection pressure [Pa] over a time step along which the attitude angle moves
+    /// linearly from `attitude_from_deg` to `input.attitude_deg` (the shorter way round):
+    /// for an attitude window, `P_low` plus `P_high − P_low` times the fraction of that arc
+    /// inside the window; every other rule as [`pressure_pa`](Self::pressure_pa) at
+    /// `input`. A window sampled at one point per step switches on a whole step or none, so
+    /// the pressure is a discontinuous function of the orbit, and an orbit that crosses the
+    /// window's edge near a step end flips the next cycle's switching step (R4 candidates
+    /// that never repeated to `periodic_tol`, issue #15). The arc mean is continuous in the
+    /// states, and exact for the window's time share where the attitude is linear in time.
+    pub fn step_mean_pressure_pa(&self, input: &RuleInput, attitude_from_deg: f64) -> f64 {
+        match self.resolve() {
+            Ok(InjectionRule::AttitudeWindow { p_high_mpa, p_low_mpa, window_deg: [a, b] }) => {
+                let to = input.attitude_deg;
+                let d = (to - attitude_from_deg + 180.0).rem_euclid(360.0) - 180.0;
+                let share = arc_share_in_window(to - d, d, a, b);
+                (p_low_mpa + share * (p_high_mpa - p_low_mpa)) * MPA
+            }
+            _ => self.pressure_pa(input),
+        }
+    }
+
     /// Square signal: true inside the `P_high` window (for `constant`, whenever the pressure
     /// is positive; for `table`, where the table reaches its maximum).
     pub fn is_high(&self, input: &RuleInput) -> bool {
@@ -489,6 +528,25 @@ impl InjectionRule {
             InjectionRule::CrankWindow { windows_deg, .. } => windows_deg.iter().flatten().copied().collect(),
             InjectionRule::Table { crank_deg, .. } => crank_deg,
             _ => vec![],
+        }
+    }
+
+    /// Whether the prescribed pressure is piecewise constant — it only jumps between levels
+    /// (none, constant, crank and attitude windows, and the presets built of them) — so that
+    /// a change between two steps is a jump; false for tables (piecewise linear) and
+    /// invalid rules. Cycle means take such jumps at their right limits
+    /// (`crate::cycle::CycleResult::cycle_mean`).
+    pub fn is_piecewise_constant(&self) -> bool {
+        !matches!(self.resolve(), Ok(InjectionRule::Table { .. }) | Err(_))
+    }
+
+    /// Difference between the rule's two levels [Pa]: `P_high − P_low` of a window, the
+    /// pressure of `constant`; ∞ for `none` and tables (no level to switch between).
+    pub fn level_step_pa(&self) -> f64 {
+        match self.resolve() {
+            Ok(InjectionRule::CrankWindow { p_high_mpa, p_low_mpa, .. } | InjectionRule::AttitudeWindow { p_high_mpa, p_low_mpa, .. }) => (p_high_mpa - p_low_mpa).abs() * MPA,
+            Ok(InjectionRule::Constant { p_mpa }) if p_mpa > 0.0 => p_mpa * MPA,
+            _ => f64::INFINITY,
         }
     }
 
@@ -580,6 +638,30 @@ mod tests {
         assert!(in_window(0.0, 540.0, 720.0, 720.0));
         assert!(in_window(720.0, 540.0, 720.0, 720.0));
         assert!(in_window(1260.0, 540.0, 720.0, 720.0)); // 540 of 2nd cycle
+    }
+
+    #[test]
+    fn attitude_arc_share_is_the_time_share_inside_the_window() {
+        // R4's window [180, 270]: arcs entering, leaving, inside, outside, both directions.
+        assert!((arc_share_in_window(170.0, 20.0, 180.0, 270.0) - 0.5).abs() < 1e-12);
+        assert!((arc_share_in_window(190.0, -20.0, 180.0, 270.0) - 0.5).abs() < 1e-12);
+        assert!((arc_share_in_window(260.0, 40.0, 180.0, 270.0) - 0.25).abs() < 1e-12);
+        assert_eq!(arc_share_in_window(200.0, 30.0, 180.0, 270.0), 1.0);
+        assert_eq!(arc_share_in_window(10.0, 30.0, 180.0, 270.0), 0.0);
+        // Through 0° and a window wrapping through 0°.
+        assert!((arc_share_in_window(350.0, 20.0, 0.0, 90.0) - 0.5).abs() < 1e-12);
+        assert!((arc_share_in_window(350.0, 20.0, 300.0, 5.0) - 0.75).abs() < 1e-12);
+        // A point is the inclusive window test; the share is continuous as the arc shrinks.
+        assert_eq!(arc_share_in_window(180.0, 0.0, 180.0, 270.0), 1.0);
+        assert!((arc_share_in_window(179.0, 1e-3, 180.0, 270.0)).abs() < 1e-12);
+        let r = InjectionRule::r4(10.0);
+        let at = |from: f64, to: f64| r.step_mean_pressure_pa(&RuleInput { crank_deg: 0.0, cycle_deg: 720.0, attitude_deg: to, time_s: 0.0 }, from);
+        assert!((at(175.0, 185.0) - 5e6).abs() < 1e-6);
+        // The shorter way round: 355° → 5° does not sweep the window.
+        assert_eq!(at(355.0, 5.0), 0.0);
+        // A crank rule ignores the arc.
+        let r1 = InjectionRule::r1(10.0, 5.0);
+        assert_eq!(r1.step_mean_pressure_pa(&RuleInput::crank(350.0, 720.0), 0.0), 10e6);
     }
 
     #[test]

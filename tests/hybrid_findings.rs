@@ -168,11 +168,12 @@ viscosity_pa_s = { min = 0.004, max = 0.006, step = 0.0004 }
     assert!(failed.is_empty(), "{} of 72 failed: {failed:?}", failed.len());
 }
 
-/// Issue #15, accuracy of the opt-in `jacobian = "broyden"` and of `steps = "adaptive"`
-/// (with Broyden) on the bundled 720-step output grid against a 2880-step fixed-step
-/// reference (fresh Jacobian), 40×9 grid: lowest h_min, highest p_max and friction power
-/// within 0.5 % for the engine (conventional, a-R1, a-R3, a-R4) and the compressor
-/// (conventional, Table 6.2 a), with fewer film solves per cycle.
+/// Issue #15, accuracy of the bundled default (720 fixed steps, fresh Jacobian), of the
+/// opt-in `jacobian = "broyden"` and of `steps = "adaptive"` (with Broyden) on the bundled
+/// 720-step output grid against a 2880-step fixed-step reference (fresh Jacobian), 40×9
+/// grid: lowest h_min, highest p_max, friction power and injection flow within 0.5 % for
+/// the engine (conventional, a-R1, a-R3, a-R4) and the compressor (conventional, Table 6.2
+/// a), with fewer film solves per cycle.
 #[test]
 fn broyden_jacobian_matches_a_2880_step_reference_with_fewer_solves() {
     let engine = |steps: usize, integ: &str| {
@@ -230,18 +231,21 @@ cases = [ {{ name = "a", table_6_2 = "a" }} ]
         let (fresh, _) = run(&study(720, "jacobian = \"fresh\""), &format!("{name}-fresh"));
         let (broyden, _) = run(&study(720, "jacobian = \"broyden\""), &format!("{name}-broyden"));
         let (adaptive, _) = run(&study(720, "jacobian = \"broyden\"\nsteps = \"adaptive\""), &format!("{name}-adaptive"));
-        for (label, df) in [("broyden", &broyden), ("adaptive", &adaptive)] {
+        for (label, df) in [("fresh", &fresh), ("broyden", &broyden), ("adaptive", &adaptive)] {
             let status = df.column("status").unwrap().str().unwrap().clone();
             assert!((0..df.height()).all(|i| status.get(i) == Some("ok")), "{label}: {df}");
             for c in ["h_min_um", "p_max_mpa", "friction_power_w", "injection_flow_lpm"] {
                 for (i, (r, b)) in col(&reference, c).iter().zip(col(df, c)).enumerate() {
                     println!("{name} {i} {c}: reference {r:.4}, {label} {b:.4} ({:+.3} %)", 100.0 * (b / r - 1.0));
-                    // Injection flow is reported, not asserted: a rule's pressure step moves it
-                    // with the step grid even at 720 fixed steps (README, issue #15). Adaptive
-                    // p_max is held to 0.5 % by its p_max control (`p_max_tol_rel`): without
-                    // it the compressor's peak fell between two step ends (−0.83 %).
-                    if c != "injection_flow_lpm" {
+                    // Adaptive p_max is held to 0.5 % by its p_max control (`p_max_tol_rel`):
+                    // without it the compressor's peak fell between two step ends (−0.83 %).
+                    // Injection flow: a-R3 was +0.61 % and a-R4 +0.96 % at 720 fixed steps
+                    // before the cycle means took the rules' jumps at their right limits and
+                    // a step at a switch became backward Euler (issue #15).
+                    if r.abs() > 0.0 {
                         assert!((b / r - 1.0).abs() < 5e-3, "{name} candidate {i} {c}: {label} {b} vs reference {r}");
+                    } else {
+                        assert_eq!(b, 0.0, "{name} candidate {i} {c}: {label}");
                     }
                 }
             }

@@ -153,6 +153,19 @@ pub struct CycleSettings {
     /// the step's difference quotients), so a noisy film cannot stall the corrector.
     #[serde(skip)]
     pub force_noise_rel: f64,
+    /// Smallest change of a supply pressure between two steps that is a jump of the film's
+    /// forcing, Pa (∞: none is). A `newton` step whose predictor's supply pressures differ
+    /// by more from those of the state it starts at begins at a rule's pressure step, and is
+    /// taken by backward Euler instead of the trapezoidal rule (one more film solve and a
+    /// fresh Jacobian per switch; see `newton_step`). From the left limit the trapezoidal
+    /// rule delays every switch by half a step: a-R4's injected flow moved 0.36 % per
+    /// halving from 720 steps (issue #15). Not a study setting: the run layer sets it to half
+    /// the smallest level difference of rules that only switch between levels (an attitude
+    /// window's step mean then changes by less while the orbit slides along the window's
+    /// edge — that is its gradual share, not a switch), never under an injector or JFO
+    /// (whose film content carries its own time step).
+    #[serde(skip)]
+    pub jump_min_pa: f64,
 }
 
 fn d_steps() -> usize {
@@ -210,6 +223,7 @@ impl Default for CycleSettings {
             first_cycle_step_factor: d_first_cycle(),
             periodic_injection: false,
             force_noise_rel: 0.0,
+            jump_min_pa: f64::INFINITY,
         }
     }
 }
@@ -366,9 +380,31 @@ pub struct CycleResult {
     pub film_solves: usize,
     /// Radial clearance the orbit is measured against, m.
     pub clearance_m: f64,
+    /// Samples k after which the forcing jumps: the film of step k + 1 ran at injection
+    /// pressures a piecewise-constant rule switched to at sample k's angle (sample k holds
+    /// the rule's left limit). Set by the caller that knows the rules; empty for a smooth
+    /// forcing. [`CycleResult::cycle_mean`] reads it.
+    pub jumps: Vec<usize>,
 }
 
 impl CycleResult {
+    /// Cycle mean of a per-sample quantity over the output grid: the periodic trapezoidal
+    /// rule, with the quantity's right limit at each jump of [`CycleResult::jumps`] taken
+    /// as the next sample. The plain mean of the step-end samples is the trapezoidal rule
+    /// only where the integrand is continuous; at a rule's pressure step (sample k the
+    /// left limit, k + 1 already past it) it misses ½·Δθ·(f(θₖ⁺) − f(θₖ⁻)) — first order
+    /// in the step: a-R3's injected flow came out +0.61 % at 720 against 2880 steps (issue
+    /// #15). Taking f(θₖ⁺) ≈ fₖ₊₁ leaves ½Δθ²·f′ per jump, second order. Equal weights: the
+    /// output grid is uniform in crank angle, as the other cycle means.
+    pub fn cycle_mean(&self, f: impl Fn(&CycleSample) -> f64) -> f64 {
+        let m = self.samples.len();
+        if m == 0 {
+            return f64::NAN;
+        }
+        let plain: f64 = self.samples.iter().map(&f).sum();
+        let jumps: f64 = self.jumps.iter().filter(|&&k| k < m).map(|&k| f(&self.samples[(k + 1) % m]) - f(&self.samples[k])).sum();
+        if self.jumps.is_empty() { plain / m as f64 } else { (plain + 0.5 * jumps) / m as f64 }
+    }
     /// Lowest minimum film thickness over the cycle and its crank angle.
     pub fn h_min(&self) -> (f64, f64) {
         self.samples.iter().map(|s| (s.film.h_min_m, s.crank_deg)).fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a })
@@ -383,7 +419,7 @@ impl CycleResult {
     }
     /// Cycle-averaged friction power (Eq. 3.15), W.
     pub fn friction_power_avg_w(&self) -> f64 {
-        self.samples.iter().map(|s| s.film.friction_power_w).sum::<f64>() / self.samples.len() as f64
+        self.cycle_mean(|s| s.film.friction_power_w)
     }
     /// RMS journal-centre speed over the cycle, m/s.
     pub fn v_rms_m_s(&self) -> f64 {
@@ -458,11 +494,12 @@ pub fn run_cycle_with_events(
     };
     // Start at rest, slightly off centre (a centred journal has no line of centres).
     let q0 = [1e-3 * clearance_m, 0.0];
-    let mut st = StepState { q: q0, v: [0.0, 0.0], a: [0.0; 2], thdd: 0.0, jac: None };
+    let mut st = StepState { q: q0, v: [0.0, 0.0], a: [0.0; 2], thdd: 0.0, jac: None, p_supply: vec![] };
     let mut last_film = {
         let e0 = accel(0.0, st.q, st.v, &mut solves)?;
         accept();
         st.a = e0.a;
+        st.p_supply.clone_from(&e0.film.p_supply_pa);
         st.thdd = e0.theta_ddot;
         e0.film
     };
@@ -641,7 +678,7 @@ pub fn run_cycle_with_events(
                 }
             }
             if change < settings.periodic_tol {
-                return Ok(CycleResult { samples, cycles: cycle, film_solves: solves, clearance_m });
+                return Ok(CycleResult { samples, cycles: cycle, film_solves: solves, clearance_m, jumps: vec![] });
             }
         }
         prev_content = content;
@@ -650,4 +687,49 @@ pub fn run_cycle_with_events(
         prev_inj = inj;
     }
     Err(CycleError::NotPeriodic { cycles: settings.max_cycles, change })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Samples of a flow g(θ) = 1 + θ/360 on a window (0, 180], zero elsewhere, at the
+    /// ends of `m` steps over 360°, holding the left limit at each edge as the cycle does.
+    fn window_samples(m: usize) -> (CycleResult, f64) {
+        let dth = 360.0 / m as f64;
+        let samples: Vec<CycleSample> = (1..=m)
+            .map(|k| {
+                let th = k as f64 * dth;
+                let q = if th <= 180.0 + 1e-9 { 1.0 + th / 360.0 } else { 0.0 };
+                let supply = if th <= 180.0 + 1e-9 { 1.0 } else { 0.0 };
+                CycleSample { crank_deg: th, x_m: 0.0, y_m: 0.0, vx_m_s: 0.0, vy_m_s: 0.0, speed_rad_s: 1.0, film: FilmResult { friction_power_w: q, p_supply_pa: vec![supply], ..Default::default() }, cylinder_pressure_pa: 0.0 }
+            })
+            .collect();
+        let m = samples.len();
+        let jumps = (0..m).filter(|&k| samples[k].film.p_supply_pa != samples[(k + 1) % m].film.p_supply_pa).collect();
+        // Exact mean: ∫₀¹⁸⁰ (1 + θ/360) dθ / 360 = (180 + 45) / 360.
+        (CycleResult { samples, cycles: 1, film_solves: 0, clearance_m: 1.0, jumps }, 225.0 / 360.0)
+    }
+
+    #[test]
+    fn cycle_mean_is_second_order_across_a_rules_jumps() {
+        let err = |m: usize, with_jumps: bool| {
+            let (mut c, exact) = window_samples(m);
+            if !with_jumps {
+                c.jumps.clear();
+            }
+            (c.cycle_mean(|s| s.film.friction_power_w) - exact).abs()
+        };
+        // The plain mean of step ends is first order (error ½Δθ·(g(180) − g(0⁺))/360) ...
+        let (p1, p2) = (err(72, false), err(144, false));
+        assert!((p1 / p2 - 2.0).abs() < 0.05, "plain mean {p1} {p2}");
+        // ... the jump-aware mean second order, and far smaller.
+        let (j1, j2) = (err(72, true), err(144, true));
+        assert!(j1 / j2 > 3.9 && j1 < 0.05 * p1, "jump-aware mean {j1} {j2} vs plain {p1}");
+        // A smooth forcing (no jumps) keeps the plain mean bit for bit.
+        let (mut c, _) = window_samples(72);
+        c.jumps.clear();
+        let plain = c.samples.iter().map(|s| s.film.friction_power_w).sum::<f64>() / 72.0;
+        assert_eq!(c.cycle_mean(|s| s.film.friction_power_w), plain);
+    }
 }

@@ -81,6 +81,8 @@ pub(super) struct StepState {
     pub(super) thdd: f64,
     /// `Jacobian::Broyden`: the Jacobian of the Newmark residual and the Δt it was built for.
     pub(super) jac: Option<([[f64; 2]; 2], f64)>,
+    /// The supply pressures the film of `a` ran at, Pa (see [`CycleSettings::jump_min_pa`]).
+    pub(super) p_supply: Vec<f64>,
 }
 
 pub(super) type Accel<'a> = dyn FnMut(f64, [f64; 2], [f64; 2], &mut usize) -> Result<Eval, CycleError> + 'a;
@@ -116,6 +118,7 @@ pub(super) fn newton_advance(
             st.q = x;
             st.v = v;
             st.a = e.a;
+            st.p_supply.clone_from(&e.film.p_supply_pa);
             speed.set(w_n + 0.5 * dt * (st.thdd + e.theta_ddot));
             st.thdd = e.theta_ddot;
             Ok(e)
@@ -149,8 +152,7 @@ fn newton_step(
 ) -> Result<([f64; 2], [f64; 2], Eval), CycleError> {
     let (q, v, a) = (st.q, st.v, st.a);
     let broyden = settings.jacobian == Jacobian::Broyden;
-    let vel = |x: &[f64; 2]| [2.0 / dt * (x[0] - q[0]) - v[0], 2.0 / dt * (x[1] - q[1]) - v[1]];
-    let acc_nm = |x: &[f64; 2]| [4.0 / (dt * dt) * (x[0] - q[0] - dt * v[0]) - a[0], 4.0 / (dt * dt) * (x[1] - q[1] - dt * v[1]) - a[1]];
+    let newmark_vel = |x: &[f64; 2]| [2.0 / dt * (x[0] - q[0]) - v[0], 2.0 / dt * (x[1] - q[1]) - v[1]];
     // Predictor: constant acceleration, pulled back inside the clearance.
     let mut x = guess.unwrap_or([q[0] + dt * v[0] + 0.5 * dt * dt * a[0], q[1] + dt * v[1] + 0.5 * dt * dt * a[1]]);
     let r = x[0].hypot(x[1]);
@@ -158,7 +160,23 @@ fn newton_step(
         let k = 0.98 * clearance_m / r;
         x = [x[0] * k, x[1] * k];
     }
-    let mut ev = accel(deg, x, vel(&x), solves)?;
+    let mut ev = accel(deg, x, newmark_vel(&x), solves)?;
+    // A rule's pressure step at the step's start (its predictor runs at other supply
+    // pressures than the state it starts from): this step is backward Euler, which needs no
+    // start acceleration. The trapezoidal rule from the left limit treats the jump as a ramp
+    // over the step (a half-step delay of every switch, first order in the step); from the
+    // right limit it excites the stiff film mode, which the non-dissipative rule keeps
+    // ringing (a-R3: h_min +0.2 % off at 720 steps, 31 % more film solves). One L-stable step
+    // damps it; its O(Δt²) local error at a few switches per cycle is second order overall.
+    let euler = settings.jump_min_pa.is_finite() && ev.film.p_supply_pa.len() == st.p_supply.len() && ev.film.p_supply_pa.iter().zip(&st.p_supply).any(|(a, b)| (a - b).abs() > settings.jump_min_pa);
+    // Newmark: q̇ = 2(x − q)/Δt − v, q̈ = 4(x − q − Δt v)/Δt² − a; Euler: q̇ = (x − q)/Δt,
+    // q̈ = (x − q − Δt v)/Δt².
+    let (cv, ca, a0) = if euler { (1.0, 1.0, [0.0; 2]) } else { (2.0, 4.0, a) };
+    let vel = |x: &[f64; 2]| [cv / dt * (x[0] - q[0]) - (cv - 1.0) * v[0], cv / dt * (x[1] - q[1]) - (cv - 1.0) * v[1]];
+    if euler {
+        ev = accel(deg, x, vel(&x), solves)?;
+    }
+    let acc_nm = |x: &[f64; 2]| [ca / (dt * dt) * (x[0] - q[0] - dt * v[0]) - a0[0], ca / (dt * dt) * (x[1] - q[1] - dt * v[1]) - a0[1]];
     let resid = |af: &[f64; 2], x: &[f64; 2]| {
         let an = acc_nm(x);
         [af[0] - an[0], af[1] - an[1]]
@@ -177,7 +195,8 @@ fn newton_step(
     // Adaptive steps change Δt every few steps: the kept Jacobian is carried over to the new
     // Δt instead of rebuilt (see `rescale_jacobian`).
     let adaptive = settings.steps == Steps::Adaptive;
-    let mut jac: Option<[[f64; 2]; 2]> = if broyden {
+    // An Euler step's residual has another Jacobian: neither uses the other's.
+    let mut jac: Option<[[f64; 2]; 2]> = if broyden && !euler {
         st.jac.and_then(|(j, t)| {
             if ((t - dt) / dt).abs() < 1e-2 {
                 Some(j)
@@ -214,7 +233,7 @@ fn newton_step(
                         ep = accel(deg, xp, vel(&xp), solves)?;
                     }
                     for (i, row) in j.iter_mut().enumerate() {
-                        row[d] = (ep.a[i] - ev.a[i]) / h - if i == d { 4.0 / (dt * dt) } else { 0.0 };
+                        row[d] = (ep.a[i] - ev.a[i]) / h - if i == d { ca / (dt * dt) } else { 0.0 };
                     }
                     stiff[0][d] = (ep.film.force_x_n - ev.film.force_x_n) / h;
                     stiff[1][d] = (ep.film.force_y_n - ev.film.force_y_n) / h;
@@ -282,7 +301,7 @@ fn newton_step(
         ev = et;
         if step < tol {
             if broyden {
-                st.jac = jac.map(|j| (j, dt));
+                st.jac = if euler { None } else { jac.map(|j| (j, dt)) };
             }
             let vx = vel(&x);
             return Ok((x, vx, ev));

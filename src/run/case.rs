@@ -191,10 +191,15 @@ pub const RULE_LEFT_LIMIT_DEG: f64 = 1e-6;
 /// Samples each row's rule once per time step (thesis §6.2.2, Fig. 6.20) at the thesis
 /// crank angle θc and the journal's attitude angle.
 ///
-/// State-dependent rules (attitude windows) are sampled at the step's first film call — the
-/// predictor — and held, like a digital controller: evaluated inside the implicit corrector
-/// they make the film force discontinuous in the unknowns and stall Newton on the switching
-/// line (all R4 candidates did).
+/// State-dependent rules (attitude windows) are evaluated once per step and held over its
+/// Newton iterations: evaluated inside the implicit corrector they make the film force
+/// discontinuous in the unknowns and stall Newton on the switching line (all R4 candidates
+/// did). The held value is the rule's mean over the step's attitude arc, from the accepted
+/// state the step starts at to the step's first film call (the predictor)
+/// ([`InjectionRule::step_mean_pressure_pa`]). Sampled at the predictor alone, the window
+/// switched whole steps: the pressure was a discontinuous function of the orbit, and an
+/// orbit crossing the window's edge near a step end could flip the next cycle's switch
+/// (issue #15).
 struct RuleSampler<'a> {
     rows: &'a [(f64, InjectionRule)],
     /// Mechanism angle → thesis crank angle θc offset, degrees.
@@ -202,19 +207,31 @@ struct RuleSampler<'a> {
     cycle_deg: f64,
     /// Crank speed, rad/s.
     omega: f64,
-    /// (step angle, attitude) held since the step's first call.
-    held: Option<(f64, f64)>,
+    /// (step angle, attitude at the step's start, attitude at its first call) held since
+    /// the step's first call.
+    held: Option<(f64, f64, f64)>,
+    /// Attitude of the last film call's state, deg.
+    last: Option<f64>,
+    /// Attitude of the last accepted state (the current step's start), deg.
+    start: Option<f64>,
 }
 
 impl RuleSampler<'_> {
-    /// Injection pressure of every row, Pa, at mechanism angle `deg` and journal state `s`.
-    fn pressures(&mut self, deg: f64, s: &JournalState) -> Vec<f64> {
-        let attitude = match self.held {
-            Some((d, a)) if d == deg => a,
+    /// Injection pressure of every row, Pa, at mechanism angle `deg` and journal state `s`;
+    /// `accepted`: the previous call's state was accepted (the current step starts there).
+    fn pressures(&mut self, deg: f64, s: &JournalState, accepted: bool) -> Vec<f64> {
+        let now = s.y_m.atan2(s.x_m).to_degrees().rem_euclid(360.0);
+        if accepted {
+            self.start = self.last;
+        }
+        self.last = Some(now);
+        let (from, attitude) = match self.held {
+            Some((d, f, a)) if d == deg => (f, a),
             _ => {
-                let a = s.y_m.atan2(s.x_m).to_degrees().rem_euclid(360.0);
-                self.held = Some((deg, a));
-                a
+                // The cycle's first call (the state at rest) has no step: a point sample.
+                let f = self.start.unwrap_or(now);
+                self.held = Some((deg, f, now));
+                (f, now)
             }
         };
         // The rule's left limit at the step's end: a step ending on a window's opening edge
@@ -222,7 +239,7 @@ impl RuleSampler<'_> {
         // [`RULE_LEFT_LIMIT_DEG`]).
         let deg = deg - RULE_LEFT_LIMIT_DEG;
         let input = RuleInput { crank_deg: (deg + self.offset_deg).rem_euclid(self.cycle_deg), cycle_deg: self.cycle_deg, attitude_deg: attitude, time_s: deg.to_radians() / self.omega };
-        self.rows.iter().map(|(_, r)| r.pressure_pa(&input)).collect()
+        self.rows.iter().map(|(_, r)| r.step_mean_pressure_pa(&input, from)).collect()
     }
 }
 
@@ -388,12 +405,14 @@ fn run_case_ii(study: &Study, case: &Case, film_handle: Option<&mut dyn CaseFilm
     let off = study.theta_c_offset_deg();
     let omega = case.speed_rpm / 60.0 * 2.0 * std::f64::consts::PI;
     let rows = &case.design.rows;
-    let mut rules = RuleSampler { rows, offset_deg: off, cycle_deg, omega, held: None };
+    let mut rules = RuleSampler { rows, offset_deg: off, cycle_deg, omega, held: None, last: None, start: None };
     let spec = study.hybrid.as_ref().and_then(|h| h.injector.clone()).filter(|_| case.design.injection != Injection::Prescribed && !rows.is_empty());
     let injectors: Vec<Box<dyn Injector + Send>> = match &spec {
         Some(sp) => rows.iter().map(|(_, r)| sp.build(r.max_pressure_pa())).collect::<Result<_, _>>().map_err(CaseError::Injector)?,
         None => vec![],
     };
+    // Rules that only switch between levels, with no injector model between them and the film.
+    let level_rules = injectors.is_empty() && !rows.is_empty() && rows.iter().all(|(_, r)| r.is_piecewise_constant());
     let mut settings = study.integration;
     settings.periodic_injection = !injectors.is_empty();
     if opts.cavitation == crate::cavitation::Cavitation::Jfo {
@@ -432,11 +451,18 @@ fn run_case_ii(study: &Study, case: &Case, film_handle: Option<&mut dyn CaseFilm
     let p_probe: Vec<f64> = rows.iter().map(|(_, r)| r.max_pressure_pa()).collect();
     let probe = JournalState::at_eccentricity(bearing.clearance_m, 0.5, 0.0, omega);
     settings.force_noise_rel = backend.force_noise_rel(&FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: probe, p_inj_pa: &p_probe });
+    // Rules that only switch between levels: a change of pressure between steps by half the
+    // smallest level difference is a jump a step starts at (not under an injector, whose
+    // P_inj is continuous, nor JFO; see `CycleSettings::jump_min_pa`).
+    if level_rules && opts.cavitation != crate::cavitation::Cavitation::Jfo {
+        settings.jump_min_pa = 0.5 * rows.iter().map(|(_, r)| r.level_step_pa()).fold(f64::INFINITY, f64::min);
+    }
     let want = &study.output.pressure_fields_deg;
     let theta_deg: Vec<f64> = grid.theta.iter().map(|t| t.to_degrees()).collect();
     let z_mm: Vec<f64> = grid.z.iter().map(|z| z * 1e3).collect();
     let film = |deg: f64, s: &JournalState| -> Result<_, FilmError> {
-        clock.tick(&mut *backend, 0, deg, s.omega_rad_s, Some(accepted.replace(false)));
+        let acc = accepted.replace(false);
+        clock.tick(&mut *backend, 0, deg, s.omega_rad_s, Some(acc));
         let p = match coupling.as_mut() {
             Some(c) => {
                 let b = &mut *backend;
@@ -446,7 +472,7 @@ fn run_case_ii(study: &Study, case: &Case, film_handle: Option<&mut dyn CaseFilm
                     None => b.solve(&FilmProblem { slot: 0, bearing, grid: &grid, options: &opts, state: *s, p_inj_pa: pv }),
                 })?
             }
-            None => rules.pressures(deg, s),
+            None => rules.pressures(deg, s, acc),
         };
         let r = match supply.as_mut() {
             Some(sf) => sf.solve(&mut *backend, 0, bearing, &grid, &opts, s, &p),
@@ -476,6 +502,11 @@ fn run_case_ii(study: &Study, case: &Case, film_handle: Option<&mut dyn CaseFilm
     let events: Vec<f64> = rows.iter().flat_map(|(_, r)| r.events_deg()).chain(want.iter().copied()).map(|tc| (tc - off).rem_euclid(cycle_deg)).collect();
     let mut film = ClockedFilm { solve: film, accepted: &accepted };
     let mut c = run_cycle_with_events(&mech, &pressure, case.speed_rpm, &mut film, &settings, bearing.clearance_m, &events)?;
+    // A rule that only switches between levels makes every change of the supply pressure
+    // between two samples a jump (an injector's P_inj is continuous: none).
+    if level_rules {
+        c.jumps = rule_jumps(&c.samples);
+    }
     if let Some(k) = coupling {
         // The injector's linearisation solves are film solves too.
         c.film_solves += k.probes;
@@ -487,6 +518,13 @@ fn run_case_ii(study: &Study, case: &Case, film_handle: Option<&mut dyn CaseFilm
         c.film_solves = sf.solves;
     }
     Ok(c)
+}
+
+/// The samples k after which the rows' supply pressures (the rule's P_inj) change: the
+/// jumps of a piecewise-constant rule, cyclically (the last sample against the first).
+fn rule_jumps(samples: &[crate::cycle::CycleSample]) -> Vec<usize> {
+    let m = samples.len();
+    (0..m).filter(|&k| samples[k].film.p_supply_pa != samples[(k + 1) % m].film.p_supply_pa).collect()
 }
 
 /// Whether a study candidate is a case-III run.

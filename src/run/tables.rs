@@ -64,9 +64,8 @@ pub fn summary_row(study: &Study, o: &CaseOutcome) -> Row {
             r.set("p_max_mpa", p * 1e-6).set("p_max_crank_deg", (pdeg + off).rem_euclid(cycle));
             r.set("film_force_max_n", c.film_force_max_n()).set("friction_power_w", c.friction_power_avg_w());
             r.set("vrms_mm_s", c.v_rms_m_s() * 1e3).set("cycles", c.cycles).set("film_solves", c.film_solves);
-            let n = c.samples.len() as f64;
-            r.set("injection_power_w", c.samples.iter().map(|s| s.film.injection_power_w()).sum::<f64>() / n);
-            r.set("injection_flow_lpm", c.samples.iter().map(|s| s.film.q_inj_m3_s.iter().sum::<f64>()).sum::<f64>() / n * 6e4);
+            r.set("injection_power_w", c.cycle_mean(|s| s.film.injection_power_w()));
+            r.set("injection_flow_lpm", c.cycle_mean(|s| s.film.q_inj_m3_s.iter().sum::<f64>()) * 6e4);
             if study.hybrid.is_some() {
                 let (pump, flow, per_volume) = pump_power(study, &o.case.design, c);
                 r.set("pump_power_w", pump).set("supply_flow_lpm", flow * 6e4).set("pump_work_per_volume_mpa", per_volume * 1e-6);
@@ -168,9 +167,9 @@ pub fn pump_power(study: &Study, design: &crate::study::Design, c: &CycleResult)
     let rule_max = design.rows.iter().map(|(_, r)| r.max_pressure_pa()).fold(0.0, f64::max);
     let seen_max = c.samples.iter().flat_map(|s| s.film.p_supply_pa.iter().copied()).fold(0.0, f64::max);
     let p_rail = rule_max.max(seen_max);
-    let n = c.samples.len().max(1) as f64;
-    let (mut work, mut flow) = (0.0, 0.0);
-    for s in &c.samples {
+    // (pump work rate, delivered flow) of one sample.
+    let delivered = |s: &CycleSample| -> (f64, f64) {
+        let (mut work, mut flow) = (0.0, 0.0);
         for (q, ps) in s.film.q_inj_m3_s.iter().zip(&s.film.p_supply_pa) {
             if *ps > 0.0 {
                 let qp = q.max(0.0);
@@ -182,8 +181,9 @@ pub fn pump_power(study: &Study, design: &crate::study::Design, c: &CycleResult)
                 flow += qp;
             }
         }
-    }
-    let (pump, q) = (work / n / eta, flow / n);
+        (work, flow)
+    };
+    let (pump, q) = if c.samples.is_empty() { (0.0, 0.0) } else { (c.cycle_mean(|s| delivered(s).0) / eta, c.cycle_mean(|s| delivered(s).1)) };
     let per_volume = if q > 0.0 { pump / q } else { p_rail / eta };
     (pump, q, per_volume)
 }
