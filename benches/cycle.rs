@@ -21,7 +21,7 @@ fn engine(c: &mut Criterion) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let mut g = c.benchmark_group("engine_cycle_3000rpm_90x21");
     g.sample_size(10).measurement_time(Duration::from_secs(20)).warm_up_time(Duration::from_millis(1));
-    let fixed = CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, ..Default::default() };
+    let fixed = CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, jacobian: Jacobian::Fresh, steps: Steps::Fixed, ..Default::default() };
     let adaptive = CycleSettings { jacobian: Jacobian::Broyden, steps: Steps::Adaptive, ..fixed };
     // The last field: the SOR's opt-in axial-mode correction (`SolverParams::axial_correction`).
     for (name, settings, axial_correction) in [
@@ -61,7 +61,7 @@ fn hybrid_r1(c: &mut Criterion) {
     let mut g = c.benchmark_group("engine_hybrid_r1_3000rpm_90x21");
     g.sample_size(10).measurement_time(Duration::from_secs(20)).warm_up_time(Duration::from_millis(1));
     for (name, extra, solver) in [
-        ("fixed_720", "", ""),
+        ("fixed_720", "steps = \"fixed\"\njacobian = \"fresh\"\n", ""),
         ("adaptive_720", "steps = \"adaptive\"\njacobian = \"broyden\"\n", ""),
         ("adaptive_720_axial", "steps = \"adaptive\"\njacobian = \"broyden\"\n", "[film.solver_params]\naxial_correction = true\n"),
     ] {

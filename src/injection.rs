@@ -290,7 +290,11 @@ pub fn arc_share_in_window(from_deg: f64, d_deg: f64, a: f64, b: f64) -> f64 {
     }
     let lo = (from_deg.min(from_deg + d_deg)).rem_euclid(360.0);
     let hi = lo + d_deg.abs();
-    let (wa, wb) = { let wa = a.rem_euclid(360.0); let wb = if (b - 360.0).abs() < 1e-9 { 360.0 } else { b.rem_euclid(360.0) }; if wb >= wa { (wa, wb) } else { (wa, wb + 360.0) } };
+    let (wa, wb) = {
+        let wa = a.rem_euclid(360.0);
+        let wb = if (b - 360.0).abs() < 1e-9 { 360.0 } else { b.rem_euclid(360.0) };
+        if wb >= wa { (wa, wb) } else { (wa, wb + 360.0) }
+    };
     // The arc lies within [0, 540); the window's copies one turn down and up cover it.
     let inside: f64 = [-360.0, 0.0, 360.0].iter().map(|k| (hi.min(wb + k) - lo.max(wa + k)).max(0.0)).sum();
     (inside / d_deg.abs()).clamp(0.0, 1.0)

@@ -18,6 +18,17 @@
 //! one-step window moved the injected flow by up to 9.4 % (`ice_hybrid_rules`), h_min by up
 //! to 2.2 % and p_max by up to 2.4 %.
 //!
+//! Re-pinned a third time on purpose (issue #15: `steps = "adaptive"` and `jacobian =
+//! "broyden"` became the defaults; a rule's jumps enter the cycle means at their right
+//! limits, a step starting at one is backward Euler, and R4's attitude window is its mean
+//! over the step's arc). Against the previous pins: the conventional studies move by ≤ 2.6e-3
+//! (p_max; the new defaults alone), `hrc_hybrid` and `ice_injector` by ≤ 0.8 %; in the reduced
+//! `ice_hybrid_rules` (5° steps) two candidates that failed now converge (16, 126) and none
+//! fails that did not, and R4 candidates move by up to 78 % in injected flow; the reduced
+//! `ice_hybrid_rules` and design-space shard rank the same ten candidates with neighbours
+//! swapped (29/45; 300 from 3rd to 6th), and the 10th of `ice_hybrid_rules` changes (31 → 13).
+//! At full size `ice_hybrid_rules` ranks the same top 10 (README).
+//!
 //! The hash covers every summary column but `wall_s`, rows by `candidate_id`, columns by
 //! name, floats by their bits (NaN as `nan`). It is exact on one machine class: the solvers
 //! are deterministic, but a CPU with other SIMD paths in a dependency could move the last

@@ -43,7 +43,8 @@ fn coarse_compressor_shaft() -> RotorSpec {
 }
 
 fn settings(steps: usize) -> CycleSettings {
-    CycleSettings { steps_per_cycle: steps, max_cycles: 40, ..Default::default() }
+    // Fixed steps: case III always takes them, and case II is compared with it step for step.
+    CycleSettings { steps_per_cycle: steps, max_cycles: 40, steps: oilfilm::cycle::Steps::Fixed, jacobian: oilfilm::cycle::Jacobian::Fresh, ..Default::default() }
 }
 
 fn case_ii(mech: &SliderCrank, b: &Bearing, steps: usize) -> CycleResult {

@@ -500,7 +500,7 @@ fn coupled_engine_cycle_gpu_matches_cpu_within_1pct() {
     let p = CylinderPressure::thesis_engine(3000.0);
     // Coarse in time and few cycles: bounded on a software adapter; the comparison is
     // between two film backends on the same discrete problem.
-    let settings = CycleSettings { steps_per_cycle: 180, max_cycles: 3, periodic_tol: 0.5, ..Default::default() };
+    let settings = CycleSettings { steps_per_cycle: 180, max_cycles: 3, periodic_tol: 0.5, steps: oilfilm::cycle::Steps::Fixed, jacobian: oilfilm::cycle::Jacobian::Fresh, ..Default::default() };
     let run = |be: &mut Box<dyn FilmBackend>| {
         let mut film = |_deg: f64, s: &JournalState| be.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap();
         run_cycle(&mech, &p, 3000.0, &mut film, &settings, b.clearance_m).unwrap()
@@ -1043,6 +1043,10 @@ solver = "sor"
 tolerance = 1e-11
 [integration]
 steps_per_cycle = 72
+# Fixed steps and a fresh Jacobian: GPU and CPU then take the same steps and iterations
+# (adaptive steps and Broyden's refreshes follow the forces' last bits: 2.6e-5 on p_max).
+steps = "fixed"
+jacobian = "fresh"
 max_cycles = 2
 periodic_tol = 0.9
 "#;

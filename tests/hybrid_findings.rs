@@ -134,10 +134,18 @@ injector = {{ model = "piezo" }}
 /// 10/5 MPa, clearance 20–40 µm × viscosity 4–6 mPa·s (6 × 6 levels plus their conventional
 /// baselines), 40×9 grid, 360 steps. 15 of its 72 cases failed with "corrector did not
 /// converge" at R1's pressure steps (θc ≈ 320–336°, 420°), the last change 2e-9 to 4e-7 m:
-/// the corrector tolerance sat below the film's noise. With `step_splits = 4` (opt-in) such a
-/// step is split and retried; every case converges.
+/// the corrector tolerance sat below the film's noise. At the defaults every case converges:
+/// a step that starts at a pressure step is backward Euler (`CycleSettings::jump_min_pa`),
+/// which damps the stiff film mode the trapezoidal rule rang on; the test runs fixed steps
+/// as the user had them and the adaptive default, both without `step_splits`.
 #[test]
 fn new_user_design_space_has_no_spurious_corrector_failures() {
+    for steps in ["fixed", "adaptive"] {
+        new_user_design_space(steps);
+    }
+}
+
+fn new_user_design_space(steps: &str) {
     let text = common::engine_head("newuser_space", "3000")
         + r#"model = "finite"
 cavitation = "gumbel"
@@ -146,7 +154,7 @@ solver = "sor"
 [integration]
 scheme = "newton"
 steps_per_cycle = 360
-step_splits = 4
+steps = "STEPS"
 [hybrid]
 land_ratio = 0.2
 orifice_diameter_m = 3e-3
@@ -160,17 +168,18 @@ sampler = "factorial"
 clearance_m = { min = 20e-6, max = 40e-6, step = 4e-6 }
 viscosity_pa_s = { min = 0.004, max = 0.006, step = 0.0004 }
 "#;
-    let (s, _) = run(&text, "newuser");
+    let text = text.replace("STEPS", steps);
+    let (s, _) = run(&text, &format!("newuser-{steps}"));
     assert_eq!(s.height(), 72);
     let status = s.column("status").unwrap().str().unwrap().clone();
     let err = s.column("error").unwrap().str().unwrap().clone();
     let failed: Vec<String> = (0..s.height()).filter(|&i| status.get(i) != Some("ok")).map(|i| err.get(i).unwrap_or_default().to_string()).collect();
-    assert!(failed.is_empty(), "{} of 72 failed: {failed:?}", failed.len());
+    assert!(failed.is_empty(), "{steps} steps: {} of 72 failed: {failed:?}", failed.len());
 }
 
-/// Issue #15, accuracy of the bundled default (720 fixed steps, fresh Jacobian), of the
-/// opt-in `jacobian = "broyden"` and of `steps = "adaptive"` (with Broyden) on the bundled
-/// 720-step output grid against a 2880-step fixed-step reference (fresh Jacobian), 40×9
+/// Issue #15, accuracy of the defaults (`steps = "adaptive"`, `jacobian = "broyden"`), of
+/// Broyden at fixed steps and of the former default (fixed steps, fresh Jacobian) on the
+/// bundled 720-step output grid against a 2880-step fixed-step reference (fresh Jacobian), 40×9
 /// grid: lowest h_min, highest p_max, friction power and injection flow within 0.5 % for
 /// the engine (conventional, a-R1, a-R3, a-R4) and the compressor (conventional, Table 6.2
 /// a), with fewer film solves per cycle.
@@ -227,9 +236,9 @@ cases = [ {{ name = "a", table_6_2 = "a" }} ]
         )
     };
     for (name, study) in [("engine", &engine as &dyn Fn(usize, &str) -> String), ("compressor", &compressor)] {
-        let (reference, _) = run(&study(2880, "jacobian = \"fresh\""), &format!("{name}-ref"));
-        let (fresh, _) = run(&study(720, "jacobian = \"fresh\""), &format!("{name}-fresh"));
-        let (broyden, _) = run(&study(720, "jacobian = \"broyden\""), &format!("{name}-broyden"));
+        let (reference, _) = run(&study(2880, "jacobian = \"fresh\"\nsteps = \"fixed\""), &format!("{name}-ref"));
+        let (fresh, _) = run(&study(720, "jacobian = \"fresh\"\nsteps = \"fixed\""), &format!("{name}-fresh"));
+        let (broyden, _) = run(&study(720, "jacobian = \"broyden\"\nsteps = \"fixed\""), &format!("{name}-broyden"));
         let (adaptive, _) = run(&study(720, "jacobian = \"broyden\"\nsteps = \"adaptive\""), &format!("{name}-adaptive"));
         for (label, df) in [("fresh", &fresh), ("broyden", &broyden), ("adaptive", &adaptive)] {
             let status = df.column("status").unwrap().str().unwrap().clone();

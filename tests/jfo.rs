@@ -375,9 +375,11 @@ fn ok(name: &str, s: &polars::prelude::DataFrame) {
 /// the firing load (cavitated fraction 0.96 → 0.71 within 4°), which the 0.25° step
 /// resolves and the coarser ones step over; h_min 3.358 µm (−0.25 %) is not affected.
 ///
-/// The same case with `steps = "adaptive"` (1440 output steps, steps up to 1°) against the
-/// fixed 1440 steps: h_min within 1 %, p_max within 2 % (measured −0.03 %, +0.8 %), with
-/// fewer film solves; its steps balance their mass like fixed steps. And with the supply
+/// The same case asking for `steps = "adaptive"` (1440 output steps, steps up to 1°) runs
+/// the fixed 1440 steps: the run layer takes fixed steps for JFO films since adaptive
+/// steps became the default (issue #15), because at 2° steps the orbit was not periodic
+/// after 30 cycles (last change 5.5e-3 c); at 1° and a fresh Jacobian it had matched the
+/// fixed steps (h_min −0.03 %, p_max +0.8 %) with fewer solves. And with the supply
 /// line at 0.3 MPa (`supply_pressure_pa`) the film is fed from it: more supply flow, less
 /// rupture, a thicker film than at ambient (3.89 against 3.37 µm at 720 steps). Gumbel's
 /// and Swift–Stieber's cycles are printed alongside.
@@ -426,6 +428,6 @@ fn engine_cycle_mass_balance_and_time_step_convergence() {
     assert!(cycle < 1e-8, "cycle imbalance {cycle:e}");
     assert!(drift.abs() < 1e-3, "the film content does not repeat over the cycle: {drift:e} of the throughput");
     assert!((h2 / h1 - 1.0).abs() < 0.01 && (p2 / p1 - 1.0).abs() < 0.01, "720 → 1440 steps: h_min {h1} → {h2} µm, p_max {p1} → {p2} MPa");
-    assert!((ha / h2 - 1.0).abs() < 0.01 && (pa / p2 - 1.0).abs() < 0.02 && na < n2, "adaptive vs fixed 1440: h_min {ha} vs {h2}, p_max {pa} vs {p2}, solves {na} vs {n2}");
+    assert!(ha == h2 && pa == p2 && na == n2, "JFO asked for adaptive steps runs fixed ones: h_min {ha} vs {h2}, p_max {pa} vs {p2}, solves {na} vs {n2}");
     assert!(hf > h1 && cf < cav1 && qf > q1, "a 0.3 MPa supply line must feed the film: h_min {h1} → {hf}, cavitated {cav1} → {cf}, supply {q1} → {qf}");
 }

@@ -73,10 +73,11 @@ pub struct CycleSettings {
     /// Corrector iterations per step before the step fails. 50.
     #[serde(default = "d_corr_max")]
     pub max_correctors: usize,
-    /// How the Newton scheme gets its 2×2 Jacobian. Default `fresh` (finite differences
-    /// every iteration, 2 extra film solves each: the results the bundled studies' hashes
-    /// pin); `broyden` reuses it across iterations and steps with secant updates and
-    /// refreshes it only when convergence slows — ≈ 2 film solves per step instead of ≈ 4.
+    /// How the Newton scheme gets its 2×2 Jacobian. Default `broyden`: reused across
+    /// iterations and steps with secant updates and refreshed only when convergence slows —
+    /// ≈ 2 film solves per step instead of ≈ 4, within 0.5 % of a 2880-step reference on
+    /// h_min, p_max, friction and injected flow (tests/hybrid_findings.rs). `fresh`: finite
+    /// differences at every iteration (the default before issue #15).
     #[serde(default)]
     pub jacobian: Jacobian,
     /// Times a Newton step whose corrector fails is split into two half steps and retried
@@ -92,10 +93,13 @@ pub struct CycleSettings {
     /// advanced by the failed try, cannot be rewound).
     #[serde(default = "d_splits")]
     pub step_splits: usize,
-    /// Step-size control of the Newton scheme. Default `fixed`: `steps_per_cycle` equal
-    /// steps. `adaptive`: steps of 1 to `max_step_deg / Δθ` output steps (Δθ = cycle /
-    /// `steps_per_cycle`), chosen by a local error estimate against `position_tol_m`, and
-    /// the output grid filled in by Newmark's own interpolant (see [`Steps::Adaptive`]).
+    /// Step-size control of the Newton scheme. Default `adaptive`: steps of 1 to
+    /// `max_step_deg / Δθ` output steps (Δθ = cycle / `steps_per_cycle`), chosen by a local
+    /// error estimate against `position_tol_m`, the output grid filled in by interpolation
+    /// (see [`Steps::Adaptive`]): with `broyden`, about a third of the fixed steps' film
+    /// solves at the same accuracy, and on the bundled engine study no candidate fails that
+    /// fixed steps solved (issue #15). `fixed`: `steps_per_cycle` equal steps (the default
+    /// before). An injector model, case III (`[rotor]`) and JFO films run fixed steps.
     #[serde(default)]
     pub steps: Steps,
     /// `steps = "adaptive"`: the local position error allowed per step, m. Default 2e-9 m
@@ -164,10 +168,16 @@ pub struct CycleSettings {
     /// window's step mean then changes by less while the orbit slides along the window's
     /// edge — that is its gradual share, not a switch), never under an injector or JFO
     /// (whose film content carries its own time step).
-    #[serde(skip)]
+    #[serde(skip, default = "d_no_jump")]
     pub jump_min_pa: f64,
 }
 
+/// A skipped field deserialises to its type's default (0 for f64), not to
+/// `CycleSettings::default()`'s: a study's settings would treat every pressure change as a
+/// jump (an injector's P_inj every step).
+fn d_no_jump() -> f64 {
+    f64::INFINITY
+}
 fn d_steps() -> usize {
     2880
 }
@@ -223,7 +233,7 @@ impl Default for CycleSettings {
             first_cycle_step_factor: d_first_cycle(),
             periodic_injection: false,
             force_noise_rel: 0.0,
-            jump_min_pa: f64::INFINITY,
+            jump_min_pa: d_no_jump(),
         }
     }
 }
@@ -248,13 +258,13 @@ pub enum Scheme {
 pub enum Jacobian {
     /// Forward differences of the film (2 solves) at every Newton iteration; a step ends one
     /// iteration after its update falls below `corrector_tol`.
-    #[default]
     Fresh,
     /// Kept across iterations and steps, corrected by Broyden's secant update after every
     /// Newton update, rebuilt by finite differences only when there is none, the time step
     /// changed by more than 1 %, the line search had to damp, or an update shrank by less than
     /// half. A step ends, as with `fresh`, at the first trial point whose update was below
     /// `corrector_tol`, so a well predicted step costs two film solves (predictor, trial).
+    #[default]
     Broyden,
 }
 
@@ -263,7 +273,6 @@ pub enum Jacobian {
 #[serde(rename_all = "snake_case")]
 pub enum Steps {
     /// `steps_per_cycle` equal steps.
-    #[default]
     Fixed,
     /// Steps of a whole number k of output steps Δθ (1 ≤ k·Δθ ≤ `max_step_deg`), so that
     /// every step starts and ends on the output grid and every cycle starts on a step.
@@ -299,7 +308,10 @@ pub enum Steps {
     ///   a longer one is retried at half the length first.
     /// * Runs fixed steps while an injector model runs: a rejected step would have advanced
     ///   the injector's state, which cannot be rewound. Case III (`[rotor]`) always runs
-    ///   fixed steps.
+    ///   fixed steps, and so does the run layer for `cavitation = "jfo"`: the engine's JFO
+    ///   orbit at 1440 adaptive output steps (36×9) was not periodic after 30 cycles (last
+    ///   change 5.5·10⁻³ c), and the film content's time step follows the step.
+    #[default]
     Adaptive,
 }
 
@@ -702,13 +714,33 @@ mod tests {
                 let th = k as f64 * dth;
                 let q = if th <= 180.0 + 1e-9 { 1.0 + th / 360.0 } else { 0.0 };
                 let supply = if th <= 180.0 + 1e-9 { 1.0 } else { 0.0 };
-                CycleSample { crank_deg: th, x_m: 0.0, y_m: 0.0, vx_m_s: 0.0, vy_m_s: 0.0, speed_rad_s: 1.0, film: FilmResult { friction_power_w: q, p_supply_pa: vec![supply], ..Default::default() }, cylinder_pressure_pa: 0.0 }
+                CycleSample {
+                    crank_deg: th,
+                    x_m: 0.0,
+                    y_m: 0.0,
+                    vx_m_s: 0.0,
+                    vy_m_s: 0.0,
+                    speed_rad_s: 1.0,
+                    film: FilmResult { friction_power_w: q, p_supply_pa: vec![supply], ..Default::default() },
+                    cylinder_pressure_pa: 0.0,
+                }
             })
             .collect();
         let m = samples.len();
         let jumps = (0..m).filter(|&k| samples[k].film.p_supply_pa != samples[(k + 1) % m].film.p_supply_pa).collect();
         // Exact mean: ∫₀¹⁸⁰ (1 + θ/360) dθ / 360 = (180 + 45) / 360.
         (CycleResult { samples, cycles: 1, film_solves: 0, clearance_m: 1.0, jumps }, 225.0 / 360.0)
+    }
+
+    /// Regression: `jump_min_pa` is `#[serde(skip)]`, which deserialised to 0 (f64's
+    /// default) instead of ∞, and every study's `newton` steps under an injector (P_inj
+    /// changing every step) became backward Euler: the coupled injector's h_min no longer
+    /// converged with the step (tests/hybrid_findings.rs).
+    #[test]
+    fn an_empty_integration_section_deserialises_to_the_default_settings() {
+        let s: CycleSettings = toml::from_str("").unwrap();
+        assert_eq!(s, CycleSettings::default());
+        assert_eq!(s.jump_min_pa, f64::INFINITY);
     }
 
     #[test]

@@ -418,6 +418,9 @@ fn run_case_ii(study: &Study, case: &Case, film_handle: Option<&mut dyn CaseFilm
     if opts.cavitation == crate::cavitation::Cavitation::Jfo {
         // See `CycleSettings::p_max_tol_rel`: JFO's p_max spikes where a cavity collapses.
         settings.p_max_tol_rel = f64::INFINITY;
+        // And fixed steps (see `Steps::Adaptive`): the engine's JFO orbit at 1440 adaptive
+        // output steps was not periodic after 30 cycles (last change 5.5e-3 c, 36×9).
+        settings.steps = crate::cycle::Steps::Fixed;
     }
     let mut clock = ContentClock::new(study, &opts, cycle_deg, 1);
     let accepted = std::cell::Cell::new(false);

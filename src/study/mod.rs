@@ -27,9 +27,9 @@
 //! [integration]
 //! scheme = "newton"            # newton | heun
 //! steps_per_cycle = 720
-//! jacobian = "fresh"          # fresh | broyden (reused, secant-updated: ≈ 2× fewer solves)
+//! jacobian = "broyden"        # broyden (reused, secant-updated) | fresh (finite differences every iteration: ≈ 2× the solves)
 //! step_splits = 0              # halvings of a failing step before the candidate fails (4: coarse-grid design spaces)
-//! steps = "fixed"              # fixed | adaptive (local error control, output still on the steps_per_cycle grid)
+//! steps = "adaptive"           # adaptive (local error control, output still on the steps_per_cycle grid) | fixed
 //! position_tol_m = 2e-9        # adaptive: local position error per step, m
 //! max_step_deg = 2             # adaptive: longest step, degrees of crank angle
 //! p_max_tol_rel = 2e-3         # adaptive: p_max a step may miss between its ends, fraction

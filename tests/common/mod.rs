@@ -76,6 +76,6 @@ pub fn read(path: &std::path::Path) -> polars::prelude::DataFrame {
 /// coarse 36×9 grid with 180 steps per cycle; `film_extra` goes after the grid line.
 pub fn hrc_flexible_coarse(film_extra: &str, name: &str) -> oilfilm::run::Plan {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/studies/hrc_flexible.toml")).unwrap();
-    let text = text.replace("grid = \"90x21\"", &format!("grid = \"36x9\"\n{film_extra}")).replace("steps_per_cycle = 720", "steps_per_cycle = 180");
+    let text = text.replace("grid = \"90x21\"", &format!("grid = \"36x9\"\n{film_extra}")).replace("steps_per_cycle = 720", "steps_per_cycle = 180\n# Fixed steps, fresh Jacobian: the GPU-vs-CPU and noise oracles compare the same steps and\n# iterations (adaptive steps and Broyden's refreshes follow the forces' last bits).\nsteps = \"fixed\"\njacobian = \"fresh\"");
     oilfilm::run::Plan::from_str_named(&text, name).unwrap()
 }
