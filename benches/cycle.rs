@@ -21,7 +21,7 @@ fn engine(c: &mut Criterion) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let mut g = c.benchmark_group("engine_cycle_3000rpm_90x21");
     g.sample_size(10).measurement_time(Duration::from_secs(20)).warm_up_time(Duration::from_millis(1));
-    let fixed = CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, jacobian: Jacobian::Fresh, steps: Steps::Fixed, ..Default::default() };
+    let fixed = CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, ..CycleSettings::fixed_steps() };
     let adaptive = CycleSettings { jacobian: Jacobian::Broyden, steps: Steps::Adaptive, ..fixed };
     // The last field: the SOR's opt-in axial-mode correction (`SolverParams::axial_correction`).
     for (name, settings, axial_correction) in [

@@ -20,7 +20,7 @@ fn compressor(c: &mut Criterion) {
     let p = CylinderPressure::thesis_compressor();
     let rotor = Rotor::thesis_compressor();
     let bearings = [b.clone(), b.clone()];
-    let settings = CycleSettings { steps_per_cycle: 720, steps: oilfilm::cycle::Steps::Fixed, jacobian: oilfilm::cycle::Jacobian::Fresh, ..Default::default() };
+    let settings = CycleSettings { steps_per_cycle: 720, ..CycleSettings::fixed_steps() };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let secs = std::env::var("OILFILM_BENCH_SECS").ok().and_then(|s| s.parse().ok()).unwrap_or(20);
     let mut g = c.benchmark_group("compressor_cycle_2980rpm_90x21");

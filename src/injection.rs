@@ -499,6 +499,7 @@ impl InjectionRule {
     /// that never repeated to `periodic_tol`, issue #15). The arc mean is continuous in the
     /// states, and exact for the window's time share where the attitude is linear in time.
     pub fn step_mean_pressure_pa(&self, input: &RuleInput, attitude_from_deg: f64) -> f64 {
+        // Resolved once: this runs at every film solve of a step.
         match self.resolve() {
             Ok(InjectionRule::AttitudeWindow { p_high_mpa, p_low_mpa, window_deg: [a, b] }) => {
                 let to = input.attitude_deg;
@@ -506,7 +507,9 @@ impl InjectionRule {
                 let share = arc_share_in_window(to - d, d, a, b);
                 (p_low_mpa + share * (p_high_mpa - p_low_mpa)) * MPA
             }
-            _ => self.pressure_pa(input),
+            Ok(r) => r.pressure_pa(input),
+            // As `pressure_pa` evaluates an invalid rule.
+            Err(_) => 0.0,
         }
     }
 

@@ -18,7 +18,7 @@ fn engine_cycle_with_short_bearing_film_reaches_a_periodic_orbit() {
     let mut film = |_deg: f64, s: &JournalState| closed_form::solve(FilmModel::Short, &b, s);
     // The short-bearing film is lightly damped at λ = 0.75: its orbit settles slowly, so
     // periodicity is judged at 1 % of the clearance here.
-    let settings = CycleSettings { steps_per_cycle: 1440, periodic_tol: 1e-2, ..fixed_steps() };
+    let settings = CycleSettings { steps_per_cycle: 1440, periodic_tol: 1e-2, ..CycleSettings::fixed_steps() };
     let r = run_cycle(&mech, &p, 3000.0, &mut film, &settings, b.clearance_m).unwrap();
     let (h, hdeg) = r.h_min();
     println!(
@@ -69,17 +69,11 @@ fn too_coarse_time_step_fails_with_a_reason_not_a_panic() {
     let mech = SliderCrank::thesis_engine();
     let p = CylinderPressure::thesis_engine(3000.0);
     let mut film = |_deg: f64, s: &JournalState| closed_form::solve(FilmModel::Short, &b, s);
-    let settings = CycleSettings { steps_per_cycle: 36, ..fixed_steps() };
+    let settings = CycleSettings { steps_per_cycle: 36, ..CycleSettings::fixed_steps() };
     match run_cycle(&mech, &p, 3000.0, &mut film, &settings, b.clearance_m) {
         Err(CycleError::Corrector { .. }) | Err(CycleError::Film { .. }) => {}
         other => panic!("expected a corrector or film failure, got {other:?}"),
     }
-}
-
-/// The settings before issue #15 made adaptive steps and Broyden's Jacobian the defaults:
-/// 720 fixed steps with a fresh Jacobian (the references and the fixed-step checks here).
-fn fixed_steps() -> CycleSettings {
-    CycleSettings { steps: oilfilm::cycle::Steps::Fixed, jacobian: oilfilm::cycle::Jacobian::Fresh, ..Default::default() }
 }
 
 fn finite_cycle(bearing: &Bearing, mech: &SliderCrank, p: &CylinderPressure, speed_rpm: f64, settings: CycleSettings) -> oilfilm::cycle::CycleResult {
@@ -108,7 +102,7 @@ fn thesis_heun_scheme_and_newton_scheme_agree_within_2pct_with_10x_fewer_solves(
         // The fixed-point corrector needs Δt below the film's damping time 2m/c_film
         // (≈ 2.5 µs for the engine, 1.2 µs for the compressor) — and near it the fixed point contracts slowly: 48 000 steps per cycle.
         let heun = finite_cycle(&b, &mech, &p, rpm, CycleSettings { scheme: Scheme::Heun, steps_per_cycle: 48_000, ..Default::default() });
-        let newton = finite_cycle(&b, &mech, &p, rpm, CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, ..fixed_steps() });
+        let newton = finite_cycle(&b, &mech, &p, rpm, CycleSettings { scheme: Scheme::Newton, steps_per_cycle: 720, ..CycleSettings::fixed_steps() });
         let (hh, _) = heun.h_min();
         let (hn, _) = newton.h_min();
         let (ph, _) = heun.p_max();
@@ -141,8 +135,8 @@ fn adaptive_steps_match_a_2880_step_reference_on_the_output_grid() {
     use oilfilm::cycle::{CycleResult, Jacobian, Steps};
     let machines = thesis_machines();
     for (name, b, mech, p, rpm) in machines {
-        let reference = finite_cycle(&b, &mech, &p, rpm, CycleSettings { steps_per_cycle: 2880, ..fixed_steps() });
-        let fixed = finite_cycle(&b, &mech, &p, rpm, CycleSettings { steps_per_cycle: 720, ..fixed_steps() });
+        let reference = finite_cycle(&b, &mech, &p, rpm, CycleSettings { steps_per_cycle: 2880, ..CycleSettings::fixed_steps() });
+        let fixed = finite_cycle(&b, &mech, &p, rpm, CycleSettings { steps_per_cycle: 720, ..CycleSettings::fixed_steps() });
         let adaptive = finite_cycle(&b, &mech, &p, rpm, CycleSettings { steps_per_cycle: 720, steps: Steps::Adaptive, jacobian: Jacobian::Broyden, ..Default::default() });
         assert_eq!(adaptive.samples.len(), 720);
         let dth = p.cycle_deg() / 720.0;
@@ -202,7 +196,7 @@ fn film_content_must_repeat_for_a_periodic_cycle() {
     let mech = SliderCrank::thesis_engine();
     let p = CylinderPressure::thesis_engine(3000.0);
     // The short-bearing orbit at λ = 0.75 settles to 1 % of the clearance (as above).
-    let settings = CycleSettings { steps_per_cycle: 1440, periodic_tol: 1e-2, ..fixed_steps() };
+    let settings = CycleSettings { steps_per_cycle: 1440, periodic_tol: 1e-2, ..CycleSettings::fixed_steps() };
     let mut orbit_only = DrainingFilm { bearing: &b, steps_per_cycle: 1440, accepted: 0, report: false };
     let r = run_cycle(&mech, &p, 3000.0, &mut orbit_only, &settings, b.clearance_m).unwrap();
     println!("orbit only: periodic after {} cycles, {} accepted steps", r.cycles, orbit_only.accepted);

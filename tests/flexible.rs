@@ -44,7 +44,7 @@ fn coarse_compressor_shaft() -> RotorSpec {
 
 fn settings(steps: usize) -> CycleSettings {
     // Fixed steps: case III always takes them, and case II is compared with it step for step.
-    CycleSettings { steps_per_cycle: steps, max_cycles: 40, steps: oilfilm::cycle::Steps::Fixed, jacobian: oilfilm::cycle::Jacobian::Fresh, ..Default::default() }
+    CycleSettings { steps_per_cycle: steps, max_cycles: 40, ..CycleSettings::fixed_steps() }
 }
 
 fn case_ii(mech: &SliderCrank, b: &Bearing, steps: usize) -> CycleResult {

@@ -500,7 +500,7 @@ fn coupled_engine_cycle_gpu_matches_cpu_within_1pct() {
     let p = CylinderPressure::thesis_engine(3000.0);
     // Coarse in time and few cycles: bounded on a software adapter; the comparison is
     // between two film backends on the same discrete problem.
-    let settings = CycleSettings { steps_per_cycle: 180, max_cycles: 3, periodic_tol: 0.5, steps: oilfilm::cycle::Steps::Fixed, jacobian: oilfilm::cycle::Jacobian::Fresh, ..Default::default() };
+    let settings = CycleSettings { steps_per_cycle: 180, max_cycles: 3, periodic_tol: 0.5, ..CycleSettings::fixed_steps() };
     let run = |be: &mut Box<dyn FilmBackend>| {
         let mut film = |_deg: f64, s: &JournalState| be.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap();
         run_cycle(&mech, &p, 3000.0, &mut film, &settings, b.clearance_m).unwrap()

@@ -215,6 +215,16 @@ fn is_default_first_cycle(v: &f64) -> bool {
     *v == d_first_cycle()
 }
 
+impl CycleSettings {
+    /// The defaults before issue #15: `steps_per_cycle` fixed steps with a fresh
+    /// finite-difference Jacobian. References, and oracles that compare two film backends
+    /// step for step, use it: adaptive steps and Broyden's refreshes follow the forces' last
+    /// bits.
+    pub fn fixed_steps() -> CycleSettings {
+        CycleSettings { steps: Steps::Fixed, jacobian: Jacobian::Fresh, ..CycleSettings::default() }
+    }
+}
+
 impl Default for CycleSettings {
     fn default() -> Self {
         CycleSettings {
