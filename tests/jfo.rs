@@ -335,6 +335,19 @@ fn study_file_accepts_cavitation_jfo() {
     assert!(e.contains("integration.p_max_tol_rel") && e.contains("0 < p_max_tol_rel ≤ 1"), "{e}");
     let e = oilfilm::study::Study::from_str_named(&format!("{gum}first_cycle_step_factor = 0.5\n"), "a.toml").unwrap_err().to_string();
     assert!(e.contains("integration.first_cycle_step_factor") && e.contains("0.5") && e.contains("1 ≤ first_cycle_step_factor ≤ 16"), "{e}");
+    // `integrator`: any of the three with the Newton scheme; BDF2 not with Heun's scheme nor
+    // in case III; an unknown name is refused naming the choices.
+    for i in ["auto", "trapezoidal", "bdf2"] {
+        let s = oilfilm::study::Study::from_str_named(&format!("{gum}integrator = \"{i}\"\n"), "a.toml").unwrap();
+        assert_eq!(serde_json::to_value(s.integration.integrator).unwrap(), i);
+    }
+    let e = oilfilm::study::Study::from_str_named(&format!("{gum}integrator = \"bdf2\"\nscheme = \"heun\"\n"), "a.toml").unwrap_err().to_string();
+    assert!(e.contains("integration.integrator") && e.contains("bdf2") && e.contains("heun"), "{e}");
+    let flex = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/studies/hrc_flexible.toml")).unwrap().replace("[integration]", "[integration]\nintegrator = \"bdf2\"");
+    let e = oilfilm::study::Study::from_str_named(&flex, "f.toml").unwrap_err().to_string();
+    assert!(e.contains("integration.integrator") && e.contains("[rotor]"), "{e}");
+    let e = oilfilm::study::Study::from_str_named(&format!("{gum}integrator = \"bdf3\"\n"), "a.toml").unwrap_err().to_string();
+    assert!(e.contains("bdf3") && e.contains("trapezoidal") && e.contains("bdf2"), "{e}");
 }
 
 /// The engine main bearing (tests/common) through `oilfilm run` with `cavitation = "jfo"`:
@@ -367,13 +380,17 @@ fn ok(name: &str, s: &polars::prelude::DataFrame) {
 /// final cycle (`content_change_cycle_rel`: −3.4·10⁻⁵ of the throughput; −0.056 before the
 /// content was remapped conservatively at the moving supply line, asserted below 10⁻³).
 ///
-/// Time-step convergence (36×9 grid, BDF2 content step): h_min 3.3655 → 3.3657 µm
-/// (+0.005 %) and p_max 62.68 → 62.61 MPa (−0.12 %) from 720 to 1440 steps, asserted
-/// within the 1 %. (Backward Euler: 3.537 → 3.455 µm, −2.3 %, its first-order
-/// squeeze lag.) Not asserted, because it is not met: at 2880 steps p_max is 80.7 MPa
-/// (+29 %), a pressure spike at 342° where the cavity over the load zone collapses under
-/// the firing load (cavitated fraction 0.96 → 0.71 within 4°), which the 0.25° step
-/// resolves and the coarser ones step over; h_min 3.358 µm (−0.25 %) is not affected.
+/// Time-step convergence (36×9 grid, BDF2 content step, BDF2 journal — the JFO default
+/// integrator since session 13, `cycle::Integrator`), 720 → 1440 steps, the 1 %:
+/// with the supply line at 0.3 MPa h_min 3.8913 → 3.8929 µm (+0.04 %) and p_max 39.59 →
+/// 39.68 MPa (+0.22 %), both asserted; at ambient supply h_min 3.3670 → 3.3661 µm
+/// (−0.02 %), asserted, while p_max, the spike at 342° where the cavity over the load zone
+/// collapses under the firing load (cavitated fraction 0.96 → 0.71 within 4°), goes 48.7 →
+/// 63.6 → 64.5 MPa at 720, 1440, 2880 steps: 1° steps damp the spike, 0.5° steps resolve it
+/// (not asserted; printed). Under the trapezoidal rule, the default before, the ambient
+/// p_max was 62.7, 62.6 and 80.8 MPa — an agreement at 720/1440 that 2880 steps showed to
+/// be chance. (Backward Euler content: 3.537 → 3.455 µm, −2.3 %, its first-order squeeze
+/// lag.)
 ///
 /// These runs take the default `steps = "adaptive"`, which the run layer caps at one output
 /// step for a JFO film (session 12): the fixed grid's step ends with the adaptive path's
@@ -390,9 +407,10 @@ fn engine_cycle_mass_balance_and_time_step_convergence() {
     let (s2, _) = engine_jfo(1440, "jfo", "jfo1440");
     let (sa, ta) = engine_jfo_with(1440, "jfo", "jfo1440f", "", "steps = \"fixed\"\n");
     let (sf, _) = engine_jfo_with(720, "jfo", "jfo720fed", "supply_pressure_pa = 3e5\n", "");
+    let (sf2, _) = engine_jfo_with(1440, "jfo", "jfo1440fed", "supply_pressure_pa = 3e5\n", "");
     let (g, _) = engine_jfo(720, "gumbel", "gum720");
     let (ss, _) = engine_jfo(720, "reynolds", "ss720");
-    for (name, s) in [("jfo 720", &s1), ("jfo 1440", &s2), ("jfo 1440 fixed", &sa), ("jfo 720, supply 0.3 MPa", &sf)] {
+    for (name, s) in [("jfo 720", &s1), ("jfo 1440", &s2), ("jfo 1440 fixed", &sa), ("jfo 720, supply 0.3 MPa", &sf), ("jfo 1440, supply 0.3 MPa", &sf2)] {
         ok(name, s);
     }
     let worst = |t: &polars::prelude::DataFrame| col(t, "mass_imbalance_rel").into_iter().fold(0.0, f64::max);
@@ -423,15 +441,61 @@ fn engine_cycle_mass_balance_and_time_step_convergence() {
     );
     let [hf, cf, cav1] = [col(&sf, "h_min_um")[0], col(&sf, "cavitated_fraction")[0], col(&s1, "cavitated_fraction")[0]];
     let [qf, q1] = [col(&sf, "supply_line_flow_lpm")[0], col(&s1, "supply_line_flow_lpm")[0]];
-    println!("jfo 720, supply 0.3 MPa: h_min {hf:.3} µm, p_max {:.2} MPa, cavitated {cf:.3}, supply {qf:.4} l/min", col(&sf, "p_max_mpa")[0]);
+    let [hf2, pf, pf2] = [col(&sf2, "h_min_um")[0], col(&sf, "p_max_mpa")[0], col(&sf2, "p_max_mpa")[0]];
+    println!("jfo 720, supply 0.3 MPa: h_min {hf:.4} µm, p_max {pf:.2} MPa, cavitated {cf:.3}, supply {qf:.4} l/min");
+    println!("jfo 1440, supply 0.3 MPa: h_min {hf2:.4} µm ({:+.3} %), p_max {pf2:.2} MPa ({:+.3} %)", 100.0 * (hf2 / hf - 1.0), 100.0 * (pf2 / pf - 1.0));
     println!("mass balance: worst step {step:.2e}, cycle {cycle:.2e}; net content change over the cycle {drift:+.2e} of the throughput");
     assert!(step < 1e-8 && step_a < 1e-8, "worst per-step imbalance {step:e} (default steps), {step_a:e} (fixed)");
     assert!(cycle < 1e-8, "cycle imbalance {cycle:e}");
     assert!(drift.abs() < 1e-3, "the film content does not repeat over the cycle: {drift:e} of the throughput");
-    assert!((h2 / h1 - 1.0).abs() < 0.01 && (p2 / p1 - 1.0).abs() < 0.01, "720 → 1440 steps: h_min {h1} → {h2} µm, p_max {p1} → {p2} MPa");
+    assert!((h2 / h1 - 1.0).abs() < 0.01, "720 → 1440 steps: h_min {h1} → {h2} µm (p_max {p1} → {p2} MPa)");
+    assert!((hf2 / hf - 1.0).abs() < 0.01 && (pf2 / pf - 1.0).abs() < 0.01, "supply 0.3 MPa, 720 → 1440 steps: h_min {hf} → {hf2} µm, p_max {pf} → {pf2} MPa");
     assert!(
         (h2 / ha - 1.0).abs() < 3e-3 && (p2 / pa - 1.0).abs() < 3e-3 && n2 < na,
         "JFO default steps (adaptive, ≤ one output step) against fixed: h_min {h2} vs {ha}, p_max {p2} vs {pa}, solves {n2} vs {na}"
     );
     assert!(hf > h1 && cf < cav1 && qf > q1, "a 0.3 MPa supply line must feed the film: h_min {h1} → {hf}, cavitated {cav1} → {cf}, supply {q1} → {qf}");
+}
+
+/// `e R2 8 MPa` of `studies/ice_hybrid_rules.toml` (one hole at 270°, R2 at 8 MPa) under JFO at
+/// the study's 90×21 grid, 720 steps and default `[integration]`, one study per integrator.
+fn e_r2_8mpa_jfo(steps: usize, integration: &str, tag: &str) -> polars::prelude::DataFrame {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/studies/ice_hybrid_rules.toml")).unwrap();
+    let layouts_from = text.find("layouts = [").unwrap();
+    let layouts_to = layouts_from + text[layouts_from..].find("]\n").unwrap() + 2;
+    let text = format!("{}layouts = [{{ name = \"e\", angles_deg = [270] }}]\n{}", &text[..layouts_from], &text[layouts_to..])
+        .replace("cavitation = \"gumbel\"", "cavitation = \"jfo\"")
+        .replace("include_conventional = true", "include_conventional = false")
+        .replace("presets = [\"R1\", \"R2\", \"R3\", \"R4\"], p_high_mpa = [6, 8, 10, 12]", "presets = [\"R2\"], p_high_mpa = [8]")
+        .replace("steps_per_cycle = 720", &format!("steps_per_cycle = {steps}\n{integration}"));
+    assert!(text.contains("presets = [\"R2\"]") && text.contains("cavitation = \"jfo\"") && text.contains("[270] }]"), "the bundled study changed: {text}");
+    common::read(&common::run_study(&text, tag).join("summary.parquet"))
+}
+
+/// Regression (session 13): `e R2 8 MPa` under JFO at the bundled study's 90×21 grid and 720
+/// steps failed in its third cycle, "corrector did not converge at 699°", and ran at 1440
+/// steps. The film over the load zone ruptures (cavitated 0.91–0.98); a JFO film that the
+/// journal leaves pushes back with nothing, and the trapezoidal rule's stiff mode, whose
+/// amplification is −0.998 at these steps (see `cycle::Integrator`), reversed the journal
+/// each time it met the film: from 334° on it bounced from wall to wall (ε 0.92–0.98, film
+/// forces of 0.5 N to 65 kN on alternate steps) until Newton wandered. The default
+/// integrator for JFO is now BDF2 (L-stable): the candidate reaches its orbit in 6 cycles,
+/// within 0.5 % of 1440 steps in h_min, friction and injected flow (3.574 against 3.568 µm,
+/// session 13). p_max is the collapse spike discussed above and is not compared.
+/// `integrator = "trapezoidal"` is kept as the reproduction.
+#[test]
+fn e_r2_8mpa_jfo_starved_film_reaches_its_orbit_at_720_steps() {
+    let d720 = e_r2_8mpa_jfo(720, "", "er2jfo720");
+    let d1440 = e_r2_8mpa_jfo(1440, "", "er2jfo1440");
+    let trap = e_r2_8mpa_jfo(720, "integrator = \"trapezoidal\"\n", "er2jfo720tr");
+    ok("default, 720 steps", &d720);
+    ok("default, 1440 steps", &d1440);
+    let trap_status = trap.column("status").unwrap().str().unwrap().get(0).unwrap().to_string();
+    println!("trapezoidal, 720 steps: {trap_status} {:?}", trap.column("error").unwrap().str().unwrap().get(0));
+    for c in ["h_min_um", "friction_power_w", "injection_flow_lpm"] {
+        let (a, b) = (col(&d720, c)[0], col(&d1440, c)[0]);
+        println!("{c}: 720 steps {a:.5}, 1440 steps {b:.5} ({:+.3} %)", 100.0 * (a / b - 1.0));
+        assert!((a / b - 1.0).abs() < 5e-3, "{c}: 720 steps {a} against 1440 steps {b}");
+    }
+    assert!(col(&d720, "cycles")[0] <= 10.0, "cycles {}", col(&d720, "cycles")[0]);
 }

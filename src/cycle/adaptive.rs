@@ -27,6 +27,9 @@ pub(super) struct Adaptive {
     pub(super) hist: Vec<(f64, [f64; 2], f64)>,
     /// The accepted point before those three (angle, position): the cubic predictor's fourth.
     pub(super) older: Option<(f64, [f64; 2])>,
+    /// The steps are BDF2's (`Integrator::Bdf2`), not the trapezoidal rule's: another error
+    /// constant.
+    pub(super) bdf2: bool,
 }
 
 impl Adaptive {
@@ -38,7 +41,7 @@ impl Adaptive {
             stop[(e.rem_euclid(cycle_deg) / dth).round() as usize % n] = true;
         }
         let kmax = cells_in(settings.max_step_deg, dth);
-        Adaptive { stop, kmax, tol: settings.position_tol_m, p_tol: settings.p_max_tol_rel, h_cells: 1.0, hist: Vec::with_capacity(3), older: None }
+        Adaptive { stop, kmax, tol: settings.position_tol_m, p_tol: settings.p_max_tol_rel, h_cells: 1.0, hist: Vec::with_capacity(3), older: None, bdf2: settings.integrator == Integrator::Bdf2 }
     }
     /// The step control of cycle `cycle`: the settings', or for the cycle from rest the
     /// coarser one of [`CycleSettings::first_cycle_step_factor`] f (steps up to f times
@@ -114,11 +117,18 @@ impl Adaptive {
     /// Local error of the step ending at crank angle `th` at position `x`, m: the
     /// extrapolation's miss |x − P| is x‴/6 (th − t₀)(th − t₁)(th − t₂), the trapezoidal
     /// rule's local error x‴ h³/12 with h = th − t₂, so the error is |x − P| h² / (2 (th −
-    /// t₀)(th − t₁)) (= |x − P|/12 at equal steps).
+    /// t₀)(th − t₁)) (= |x − P|/12 at equal steps). BDF2's local error x‴ h³ (1 + ω)²/(6ω(1 +
+    /// 2ω)), ω = h/(t₂ − t₁), is 2(1 + ω)²/(ω(1 + 2ω)) times that (8/3 at equal steps).
     pub(super) fn local_error(&self, guess: [f64; 2], x: [f64; 2], th: f64) -> f64 {
         let (t0, t1, t2) = (self.hist[0].0, self.hist[1].0, self.hist[2].0);
         let h = th - t2;
-        (x[0] - guess[0]).hypot(x[1] - guess[1]) * h * h / (2.0 * (th - t0) * (th - t1))
+        let trapezoidal = (x[0] - guess[0]).hypot(x[1] - guess[1]) * h * h / (2.0 * (th - t0) * (th - t1));
+        if self.bdf2 {
+            let w = h / (t2 - t1);
+            trapezoidal * 2.0 * (1.0 + w) * (1.0 + w) / (w * (1.0 + 2.0 * w))
+        } else {
+            trapezoidal
+        }
     }
     /// The p_max a step ending at crank angle `th` with film p_max `p` can miss between its
     /// ends, as a fraction of p_max: −p″ h²/8, the largest departure of a parabola from its
@@ -240,6 +250,24 @@ mod tests {
         }
         let g = ad.extrapolate(5.0).unwrap();
         assert!((g[0] - 25.0).abs() < 1e-12 && (g[1] - 15.0).abs() < 1e-12, "{g:?}");
+    }
+
+    #[test]
+    fn local_error_of_bdf2_is_its_error_on_a_cubic() {
+        // x(t) = t³ stepped by BDF2 from t = 2 and 4 to 7 (ω = 3/2): the end value that
+        // makes BDF2's difference equal the exact slope misses t³ by (D − x′)/α₀.
+        let settings = CycleSettings { steps: Steps::Adaptive, integrator: crate::cycle::Integrator::Bdf2, ..Default::default() };
+        let mut ad = Adaptive::new(&settings, 720, 720.0, &[]);
+        let f = |t: f64| [t * t * t, -2.0 * t * t * t];
+        for (t, k) in [(1.0, 1), (2.0, 1), (4.0, 2)] {
+            ad.accept(t, f(t), 0.0, k, None);
+        }
+        let (th, h, w): (f64, f64, f64) = (7.0, 3.0, 1.5);
+        let est = ad.local_error(ad.extrapolate(th).unwrap(), f(th), th);
+        let (a0, a1, a2) = ((1.0 + 2.0 * w) / ((1.0 + w) * h), (1.0 + w) / h, w * w / ((1.0 + w) * h));
+        let d = a0 * 343.0 - a1 * 64.0 + a2 * 8.0;
+        let exact = (d - 147.0).abs() / a0 * 5f64.sqrt();
+        assert!((est / exact - 1.0).abs() < 1e-12, "{est} vs {exact}");
     }
 
     #[test]

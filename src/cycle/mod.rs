@@ -44,7 +44,7 @@ use thiserror::Error;
 mod adaptive;
 mod newton;
 use adaptive::{Adaptive, interpolate_film};
-pub use newton::{BROYDEN_TOL_SHARE, FD_RESOLVE_FACTOR, NOISE_TOL_FACTOR};
+pub use newton::{BDF2_MAX_RATIO, BROYDEN_TOL_SHARE, FD_RESOLVE_FACTOR, NOISE_TOL_FACTOR};
 use newton::{Eval, StepState, newton_advance};
 pub(crate) use newton::{fd_step_max, noise_tolerance, unresolved_fd_step};
 
@@ -84,6 +84,12 @@ pub struct CycleSettings {
     /// differences at every iteration (the default before issue #15).
     #[serde(default)]
     pub jacobian: Jacobian,
+    /// The implicit integrator of the Newton scheme. Default `auto`: `bdf2` for JFO films,
+    /// `trapezoidal` for the others (the run layer resolves it; the cycle itself runs `auto`
+    /// as `trapezoidal`). See [`Integrator`]. Left out of the serialised settings at its
+    /// default (hashes over them predate it).
+    #[serde(default, skip_serializing_if = "Integrator::is_auto")]
+    pub integrator: Integrator,
     /// Times a Newton step whose corrector fails is split into two half steps and retried
     /// before the candidate fails. A rule's pressure step or the film's noise on a coarse
     /// grid (a corrector tolerance below it) resolves in one or two splits: the Newmark term
@@ -240,6 +246,7 @@ impl Default for CycleSettings {
             corrector_tol: d_corr_tol(),
             max_correctors: d_corr_max(),
             jacobian: Jacobian::default(),
+            integrator: Integrator::default(),
             step_splits: d_splits(),
             steps: Steps::default(),
             position_tol_m: d_position_tol(),
@@ -281,6 +288,41 @@ pub enum Jacobian {
     /// `corrector_tol`, so a well predicted step costs two film solves (predictor, trial).
     #[default]
     Broyden,
+}
+
+/// The implicit integrator of the Newton scheme (`[integration] integrator`).
+///
+/// Both are second order. They differ in the stiff film mode: the film's squeeze damping
+/// makes c Δt / m ≈ 10³ at 1° steps on the engine, where the trapezoidal rule's
+/// amplification (1 − cΔt/2m)/(1 + cΔt/2m) is −0.998 — the mode is not damped, it rings —
+/// and BDF2's is ≈ 1/3 (L-stable). On a full film the ringing decays on the next steps. A
+/// mass-conserving (JFO) film that the journal leaves ruptures and pushes back with nothing,
+/// so the trapezoidal rule's reversed velocity after the journal meets a stiff film is not
+/// damped: on `e R2 8 MPa` (engine, 90×21, 720 steps) the journal bounced from wall to wall
+/// of a ruptured film in its third cycle until the corrector failed at 699°, where at 1440
+/// steps, or with BDF2 at 720, it reaches its periodic orbit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Integrator {
+    /// `bdf2` with `cavitation = "jfo"`, `trapezoidal` otherwise (resolved by the run layer).
+    #[default]
+    Auto,
+    /// Newmark average acceleration (γ = ½, β = ¼), the thesis's §5.1.4: local error
+    /// x‴Δt³/12, no numerical damping. A step that starts at a rule's pressure step is
+    /// backward Euler (see [`CycleSettings::jump_min_pa`]).
+    Trapezoidal,
+    /// Variable-step BDF2 on (q, q̇) over the last two accepted steps: local error
+    /// x‴Δt³(1 + ω)²/(6ω(1 + 2ω)) (2/9 x‴Δt³ at equal steps, ω the step ratio), L-stable.
+    /// Its q̇ is the same BDF2 difference that a JFO film's content term takes of θh. The first
+    /// step from rest, and a step more than [`newton::BDF2_MAX_RATIO`] times the one before,
+    /// are backward Euler. Newton scheme only, not case III (`[rotor]`).
+    Bdf2,
+}
+
+impl Integrator {
+    fn is_auto(&self) -> bool {
+        *self == Integrator::Auto
+    }
 }
 
 /// Step-size control of the Newton scheme (`[integration] steps`).
@@ -540,7 +582,7 @@ pub fn run_cycle_with_events(
     };
     // Start at rest, slightly off centre (a centred journal has no line of centres).
     let q0 = [1e-3 * clearance_m, 0.0];
-    let mut st = StepState { q: q0, v: [0.0, 0.0], a: [0.0; 2], thdd: 0.0, jac: None, p_supply: vec![] };
+    let mut st = StepState { q: q0, v: [0.0, 0.0], a: [0.0; 2], thdd: 0.0, jac: None, p_supply: vec![], prev: None };
     let mut last_film = {
         let e0 = accel(0.0, st.q, st.v, &mut solves)?;
         accept();

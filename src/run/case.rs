@@ -13,7 +13,7 @@ use crate::backend::SolverKind;
 use crate::backend::{CaseFilm, FilmProblem, OwnBackend, make_backend};
 use crate::bearing::{Bearing, JournalState};
 use crate::closed_form::{self, FilmModel};
-use crate::cycle::{CycleError, CycleResult, CycleSettings, FilmForce, run_cycle, run_cycle_with_events};
+use crate::cycle::{CycleError, CycleResult, CycleSettings, FilmForce, Integrator, run_cycle, run_cycle_with_events};
 use crate::film::FilmResult;
 use crate::flexible::{BearingFilms, CrankCase, FlexibleResult, run_flexible_cycle};
 use crate::grid::{Grid, GridError};
@@ -480,6 +480,11 @@ fn run_case_ii(study: &Study, case: &Case, film_handle: Option<&mut dyn CaseFilm
         // within 0.1 %). At 2° steps p_max moved +0.8 % and the orbit took a tenth cycle,
         // and at 1440 output steps it was once not periodic after 30 cycles (5.5e-3 c).
         settings.max_step_deg = settings.max_step_deg.min(cycle_deg / study.integration.steps_per_cycle as f64);
+        // The L-stable integrator: a ruptured JFO film does not damp the trapezoidal rule's
+        // ringing (see `Integrator`).
+        if settings.integrator == Integrator::Auto {
+            settings.integrator = Integrator::Bdf2;
+        }
     }
     let mut clock = ContentClock::new(study, &opts, cycle_deg, 1);
     let accepted = std::cell::Cell::new(false);

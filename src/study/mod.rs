@@ -28,6 +28,7 @@
 //! scheme = "newton"            # newton | heun
 //! steps_per_cycle = 720
 //! jacobian = "broyden"        # broyden (reused, secant-updated) | fresh (finite differences every iteration: ≈ 2× the solves)
+//! integrator = "auto"          # auto (bdf2 with cavitation = "jfo", else trapezoidal) | trapezoidal | bdf2
 //! step_splits = 0              # halvings of a failing step before the candidate fails (4: coarse-grid design spaces)
 //! steps = "adaptive"           # adaptive (local error control, output still on the steps_per_cycle grid) | fixed
 //! position_tol_m = 2e-9        # adaptive: local position error per step, m
@@ -422,6 +423,12 @@ impl Study {
         }
         if !(i.p_max_tol_rel > 0.0 && i.p_max_tol_rel <= 1.0) {
             return Err(range("integration.p_max_tol_rel", i.p_max_tol_rel.to_string(), "0 < p_max_tol_rel ≤ 1 (fraction of p_max)"));
+        }
+        if i.integrator == crate::cycle::Integrator::Bdf2 && i.scheme != crate::cycle::Scheme::Newton {
+            return Err(range("integration.integrator", "\"bdf2\"".into(), "\"auto\" or \"trapezoidal\" with scheme = \"heun\" (BDF2 is a Newton-scheme integrator)"));
+        }
+        if i.integrator == crate::cycle::Integrator::Bdf2 && self.rotor.is_some() {
+            return Err(range("integration.integrator", "\"bdf2\"".into(), "\"auto\" or \"trapezoidal\" with [rotor] (case III's cycle integrates by the trapezoidal rule)"));
         }
         if self.output.timeseries_top_k == Some(0) {
             return Err(range("output.timeseries_top_k", "0".into(), "timeseries_top_k ≥ 1 (omit it to keep every candidate's timeseries)"));
