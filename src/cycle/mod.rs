@@ -315,7 +315,8 @@ pub enum Integrator {
     /// x‴Δt³(1 + ω)²/(6ω(1 + 2ω)) (2/9 x‴Δt³ at equal steps, ω the step ratio), L-stable.
     /// Its q̇ is the same BDF2 difference that a JFO film's content term takes of θh. The first
     /// step from rest, and a step more than [`newton::BDF2_MAX_RATIO`] times the one before,
-    /// are backward Euler. Newton scheme only, not case III (`[rotor]`).
+    /// are backward Euler. Newton scheme only, not case III (`[rotor]`), whose cycle runs HHT-α
+    /// (`crate::flexible`: spectral radius (1 + α)/(1 − α), 0.82 at its default α = −0.1).
     Bdf2,
 }
 

@@ -428,7 +428,7 @@ impl Study {
             return Err(range("integration.integrator", "\"bdf2\"".into(), "\"auto\" or \"trapezoidal\" with scheme = \"heun\" (BDF2 is a Newton-scheme integrator)"));
         }
         if i.integrator == crate::cycle::Integrator::Bdf2 && self.rotor.is_some() {
-            return Err(range("integration.integrator", "\"bdf2\"".into(), "\"auto\" or \"trapezoidal\" with [rotor] (case III's cycle integrates by the trapezoidal rule)"));
+            return Err(range("integration.integrator", "\"bdf2\"".into(), "\"auto\" or \"trapezoidal\" with [rotor] (case III's cycle integrates by HHT-α, whose dissipation is [rotor] hht_alpha)"));
         }
         if self.output.timeseries_top_k == Some(0) {
             return Err(range("output.timeseries_top_k", "0".into(), "timeseries_top_k ≥ 1 (omit it to keep every candidate's timeseries)"));
