@@ -22,7 +22,7 @@
 //! faer runs sequentially here (global parallelism set to `Seq`): batches are
 //! parallelised across grids, and a sequential factorisation is deterministic.
 
-use super::{ContentStep, ContentSteps, Fields, FilmBackend, FilmProblem, SolverParams};
+use super::{ContentStep, Fields, FilmBackend, FilmProblem, JfoSlots, SolverParams};
 use crate::cavitation::Cavitation;
 use crate::film::{FilmResult, integrate};
 use crate::reynolds::{FilmContent, FilmError, Stencil};
@@ -286,12 +286,8 @@ pub struct LuBackend {
     params: SolverParams,
     patterns: HashMap<(usize, usize), Arc<Pattern>>,
     fields: Fields,
-    /// JFO film content θ per slot (warm start of the partition).
-    contents: Fields,
-    /// JFO time step in progress per slot (Δt, θₙhₙ).
-    steps: ContentSteps,
-    /// JFO content of each slot's last solve (what a commit takes).
-    masses: Fields<FilmContent>,
+    /// JFO θ (the warm start of the partition), content and time step per slot.
+    jfo_slots: JfoSlots,
 }
 
 impl LuBackend {
@@ -300,7 +296,7 @@ impl LuBackend {
     /// run in parallel over rayon instead).
     pub fn new(params: SolverParams) -> Self {
         faer::set_global_parallelism(faer::Par::Seq);
-        LuBackend { params, patterns: HashMap::new(), fields: Fields::default(), contents: Fields::default(), steps: ContentSteps::default(), masses: Fields::default() }
+        LuBackend { params, patterns: HashMap::new(), fields: Fields::default(), jfo_slots: JfoSlots::default() }
     }
 
     fn pattern(&mut self, nt: usize, nz: usize) -> Result<Arc<Pattern>, FilmError> {
@@ -322,7 +318,7 @@ impl FilmBackend for LuBackend {
         let pats: Vec<Result<Arc<Pattern>, FilmError>> = batch.iter().map(|pb| self.pattern(pb.grid.n_theta(), pb.grid.n_z())).collect();
         let params = self.params;
         type Warm = (Option<Vec<f64>>, Option<ContentStep>);
-        let warm: Vec<Warm> = batch.iter().map(|pb| (self.contents.get(pb.slot).cloned(), self.steps.get(pb.slot).cloned())).collect();
+        let warm: Vec<Warm> = batch.iter().map(|pb| (self.jfo_slots.contents.get(pb.slot).cloned(), self.jfo_slots.steps.get(pb.slot).cloned())).collect();
         type Out = Result<(FilmResult, Vec<f64>, Option<(Vec<f64>, FilmContent)>), FilmError>;
         let out: Vec<Out> = batch
             .par_iter()
@@ -366,16 +362,7 @@ impl FilmBackend for LuBackend {
             .map(|(pb, r)| {
                 r.map(|(res, p, th)| {
                     self.fields.put(pb.slot, p);
-                    match th {
-                        Some((th, m)) => {
-                            self.contents.put(pb.slot, th);
-                            self.masses.put(pb.slot, m);
-                        }
-                        None => {
-                            self.contents.take(pb.slot);
-                            self.masses.take(pb.slot);
-                        }
-                    }
+                    self.jfo_slots.store(pb.slot, th);
                     res
                 })
             })
@@ -387,23 +374,19 @@ impl FilmBackend for LuBackend {
     }
 
     fn film_content(&mut self, slot: usize) -> Option<Vec<f64>> {
-        self.contents.get(slot).cloned()
+        self.jfo_slots.film_content(slot)
     }
 
     fn commit_content(&mut self, slot: usize, dt_s: f64) {
-        // No content yet: the film starts full (`None` stands for that).
-        let m = self.masses.get(slot).cloned();
-        self.steps.put(slot, dt_s, m);
+        self.jfo_slots.commit(slot, dt_s);
     }
 
     fn retime_content(&mut self, slot: usize, dt_s: f64) {
-        self.steps.retime(slot, dt_s);
+        self.jfo_slots.retime(slot, dt_s);
     }
 
     fn release(&mut self, slot: usize) {
         self.fields.take(slot);
-        self.contents.take(slot);
-        self.masses.take(slot);
-        self.steps.clear(slot);
+        self.jfo_slots.clear(slot);
     }
 }

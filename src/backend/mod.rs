@@ -354,6 +354,57 @@ impl ContentSteps {
     }
 }
 
+/// The JFO state every backend keeps per slot on the host, with the trait's slot-state
+/// semantics ([`FilmBackend::film_content`], [`commit_content`](FilmBackend::commit_content),
+/// [`retime_content`](FilmBackend::retime_content), the JFO part of
+/// [`release`](FilmBackend::release)) written once for the LU, SOR and GPU backends.
+#[derive(Debug, Default)]
+pub(crate) struct JfoSlots {
+    /// Film content θ of each slot's last JFO solve (the warm start of its next one).
+    pub contents: Fields,
+    /// Time step in progress per slot (Δt, θₙhₙ and the BDF2 history).
+    pub steps: ContentSteps,
+    /// Content θh of each slot's last JFO solve (what a commit takes).
+    pub masses: Fields<FilmContent>,
+}
+
+impl JfoSlots {
+    /// A slot's last θ (`FilmBackend::film_content`).
+    pub fn film_content(&self, slot: usize) -> Option<Vec<f64>> {
+        self.contents.get(slot).cloned()
+    }
+    /// Starts a time step from the slot's last content (`FilmBackend::commit_content`).
+    pub fn commit(&mut self, slot: usize, dt_s: f64) {
+        // No content yet: the film starts full (`None` stands for that).
+        let m = self.masses.get(slot).cloned();
+        self.steps.put(slot, dt_s, m);
+    }
+    /// A new Δt for the step in progress (`FilmBackend::retime_content`).
+    pub fn retime(&mut self, slot: usize, dt_s: f64) {
+        self.steps.retime(slot, dt_s);
+    }
+    /// Records a slot's last solve: its θ and content for a JFO solve, nothing for another
+    /// model (a later commit then starts from a full film).
+    pub fn store(&mut self, slot: usize, solved: Option<(Vec<f64>, FilmContent)>) {
+        match solved {
+            Some((th, m)) => {
+                self.contents.put(slot, th);
+                self.masses.put(slot, m);
+            }
+            None => {
+                self.contents.take(slot);
+                self.masses.take(slot);
+            }
+        }
+    }
+    /// Forgets a slot's θ, content and step (the JFO part of `FilmBackend::release`).
+    pub fn clear(&mut self, slot: usize) {
+        self.contents.take(slot);
+        self.masses.take(slot);
+        self.steps.clear(slot);
+    }
+}
+
 /// Per-slot host storage shared by the CPU backends (fields by default).
 #[derive(Debug)]
 pub(crate) struct Fields<T = Vec<f64>> {

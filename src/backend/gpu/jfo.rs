@@ -186,7 +186,7 @@ impl GpuBackend {
                 }
             };
             let s = self.slots[slot].expect("region sets the slot");
-            let th = self.contents.get(slot).filter(|t| t.len() == n && t.iter().all(|v| v.is_finite()));
+            let th = self.jfo_slots.contents.get(slot).filter(|t| t.len() == n && t.iter().all(|v| v.is_finite()));
             match th {
                 Some(th) if s.valid && s.nt as usize == p.nt && s.nz as usize == p.nz => {
                     p.params.flags |= FLAG_WARM;
@@ -215,8 +215,8 @@ impl GpuBackend {
                 for (i, _) in &ready {
                     let slot = batch[*i].slot;
                     self.invalidate(slot);
-                    self.contents.take(slot);
-                    self.masses.take(slot);
+                    self.jfo_slots.contents.take(slot);
+                    self.jfo_slots.masses.take(slot);
                     out[*i] = Some(Err(e.clone()));
                 }
                 return;
@@ -249,17 +249,8 @@ impl GpuBackend {
                 s.nt = p.nt as u32;
                 s.nz = p.nz as u32;
             }
-            match keep {
-                Some((th, m)) => {
-                    self.contents.put(slot, th);
-                    self.masses.put(slot, m);
-                }
-                // A failed solve leaves no warm start and no content behind (as the CPU).
-                None => {
-                    self.contents.take(slot);
-                    self.masses.take(slot);
-                }
-            }
+            // A failed solve leaves no warm start and no content behind (as the CPU).
+            self.jfo_slots.store(slot, keep);
             out[*i] = Some(r);
         }
     }

@@ -100,7 +100,7 @@ pub mod sor;
 pub mod types;
 
 pub use super::Precision;
-use super::{ContentStep, ContentSteps, Fields, FilmBackend, FilmProblem, SolverParams};
+use super::{ContentStep, FilmBackend, FilmProblem, JfoSlots, SolverParams};
 use crate::cavitation::{Cavitation, ClippedIntegral};
 use crate::film::FilmResult;
 use crate::reynolds::{FilmContent, FilmError, Stencil};
@@ -480,13 +480,9 @@ pub struct GpuBackend {
     noise: std::collections::HashMap<NoiseKey, Noise>,
     /// The JFO kernel, compiled at the first JFO batch.
     jfo: Option<jfo::JfoKernel>,
-    /// JFO film content θ per slot (read back with p after every JFO solve; the warm start
-    /// of the slot's next one), as the CPU backends keep it.
-    contents: Fields,
-    /// JFO time step in progress per slot (Δt, θₙhₙ).
-    steps: ContentSteps,
-    /// JFO content of each slot's last solve (what a commit takes).
-    masses: Fields<FilmContent>,
+    /// JFO θ per slot (read back with p after every JFO solve; the warm start of the
+    /// slot's next one), content and time step, as the CPU backends keep them.
+    jfo_slots: JfoSlots,
 }
 
 /// What the force noise is measured per: grid size, cavitation model, orifice count.
@@ -581,9 +577,7 @@ impl GpuBackend {
             free: vec![],
             noise: Default::default(),
             jfo: None,
-            contents: Fields::default(),
-            steps: ContentSteps::default(),
-            masses: Fields::default(),
+            jfo_slots: JfoSlots::default(),
         })
     }
 
@@ -852,7 +846,7 @@ impl FilmBackend for GpuBackend {
     fn solve_batch(&mut self, batch: &[FilmProblem<'_>]) -> Vec<Result<FilmResult, FilmError>> {
         let (params, precision) = (self.params, self.precision);
         // Host assembly in f64, in parallel; contact / bad input fail here, before upload.
-        let steps = &self.steps;
+        let steps = &self.jfo_slots.steps;
         let prepared: Vec<Result<Item, FilmError>> = batch
             .par_iter()
             .map(|pb| {
@@ -880,10 +874,10 @@ impl FilmBackend for GpuBackend {
                     // As the CPU backends: a failed solve leaves no content to commit; a JFO
                     // problem that failed before its solve keeps the slot's p and θ (both,
                     // or neither), another model's drops the θ.
-                    self.masses.take(slot);
+                    self.jfo_slots.masses.take(slot);
                     if !jfo {
-                        self.contents.take(slot);
-                    } else if self.contents.get(slot).is_none() {
+                        self.jfo_slots.contents.take(slot);
+                    } else if self.jfo_slots.contents.get(slot).is_none() {
                         self.invalidate(slot);
                     }
                     out[i] = Some(Err(e));
@@ -891,8 +885,8 @@ impl FilmBackend for GpuBackend {
                 Ok(p) => {
                     if !jfo {
                         // Another model's solve leaves no θ behind (as on the CPU).
-                        self.contents.take(slot);
-                        self.masses.take(slot);
+                        self.jfo_slots.contents.take(slot);
+                        self.jfo_slots.masses.take(slot);
                     }
                     in_chunk.insert(slot);
                     chunk.push((i, p));
@@ -922,26 +916,22 @@ impl FilmBackend for GpuBackend {
     }
 
     fn film_content(&mut self, slot: usize) -> Option<Vec<f64>> {
-        self.contents.get(slot).cloned()
+        self.jfo_slots.film_content(slot)
     }
 
     fn commit_content(&mut self, slot: usize, dt_s: f64) {
-        // No content yet: the film starts full (`None` stands for that).
-        let m = self.masses.get(slot).cloned();
-        self.steps.put(slot, dt_s, m);
+        self.jfo_slots.commit(slot, dt_s);
     }
 
     fn retime_content(&mut self, slot: usize, dt_s: f64) {
-        self.steps.retime(slot, dt_s);
+        self.jfo_slots.retime(slot, dt_s);
     }
 
     fn release(&mut self, slot: usize) {
         if let Some(s) = self.slots.get_mut(slot).and_then(Option::take) {
             self.free.push((s.off, s.cap));
         }
-        self.contents.take(slot);
-        self.masses.take(slot);
-        self.steps.clear(slot);
+        self.jfo_slots.clear(slot);
     }
 
     /// Measured once per grid size, cavitation model and orifice count, on `problem`'s

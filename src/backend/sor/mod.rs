@@ -50,7 +50,7 @@ use axial::AxialCorrection;
 use jfo::solve_one_jfo;
 pub use jfo::{jfo_sor_solve, jfo_sor_solve_reference};
 
-use super::{ContentStep, ContentSteps, Fields, FilmBackend, FilmProblem, SolverParams};
+use super::{ContentStep, Fields, FilmBackend, FilmProblem, JfoSlots, SolverParams};
 use crate::cavitation::Cavitation;
 use crate::film::{FilmResult, integrate};
 use crate::reynolds::{FilmContent, FilmError, Stencil};
@@ -657,18 +657,14 @@ pub fn solve_one(pb: &FilmProblem<'_>, warm: Option<Vec<f64>>, params: &SolverPa
 pub struct SorBackend {
     params: SolverParams,
     fields: Fields,
-    /// JFO film content θ per slot (the state a JFO candidate carries between solves).
-    contents: Fields,
-    /// JFO time step in progress per slot (Δt, θₙhₙ).
-    steps: ContentSteps,
-    /// JFO content of each slot's last solve (what a commit takes).
-    masses: Fields<FilmContent>,
+    /// JFO θ (the state a JFO candidate carries between solves), content and time step per slot.
+    jfo_slots: JfoSlots,
 }
 
 impl SorBackend {
     /// A backend with no stored fields, solving with `params`.
     pub fn new(params: SolverParams) -> Self {
-        SorBackend { params, fields: Fields::default(), contents: Fields::default(), steps: ContentSteps::default(), masses: Fields::default() }
+        SorBackend { params, fields: Fields::default(), jfo_slots: JfoSlots::default() }
     }
 }
 
@@ -679,7 +675,7 @@ impl FilmBackend for SorBackend {
 
     fn solve_batch(&mut self, batch: &[FilmProblem<'_>]) -> Vec<Result<FilmResult, FilmError>> {
         type Warm = (Option<Vec<f64>>, Option<Vec<f64>>, Option<ContentStep>);
-        let warm: Vec<Warm> = batch.iter().map(|pb| (self.fields.take(pb.slot), self.contents.take(pb.slot), self.steps.get(pb.slot).cloned())).collect();
+        let warm: Vec<Warm> = batch.iter().map(|pb| (self.fields.take(pb.slot), self.jfo_slots.contents.take(pb.slot), self.jfo_slots.steps.get(pb.slot).cloned())).collect();
         let params = self.params;
         type Out = (Result<FilmResult, FilmError>, Option<Vec<f64>>, Option<Vec<f64>>, Option<FilmContent>);
         let out: Vec<Out> = batch
@@ -702,12 +698,12 @@ impl FilmBackend for SorBackend {
                 self.fields.put(pb.slot, f);
             }
             if let Some(t) = t {
-                self.contents.put(pb.slot, t);
+                self.jfo_slots.contents.put(pb.slot, t);
             }
             match m {
-                Some(m) => self.masses.put(pb.slot, m),
+                Some(m) => self.jfo_slots.masses.put(pb.slot, m),
                 None => {
-                    self.masses.take(pb.slot);
+                    self.jfo_slots.masses.take(pb.slot);
                 }
             }
             results.push(r);
@@ -720,23 +716,19 @@ impl FilmBackend for SorBackend {
     }
 
     fn film_content(&mut self, slot: usize) -> Option<Vec<f64>> {
-        self.contents.get(slot).cloned()
+        self.jfo_slots.film_content(slot)
     }
 
     fn commit_content(&mut self, slot: usize, dt_s: f64) {
-        // No content yet: the film starts full (`None` stands for that).
-        let m = self.masses.get(slot).cloned();
-        self.steps.put(slot, dt_s, m);
+        self.jfo_slots.commit(slot, dt_s);
     }
 
     fn retime_content(&mut self, slot: usize, dt_s: f64) {
-        self.steps.retime(slot, dt_s);
+        self.jfo_slots.retime(slot, dt_s);
     }
 
     fn release(&mut self, slot: usize) {
         self.fields.take(slot);
-        self.contents.take(slot);
-        self.masses.take(slot);
-        self.steps.clear(slot);
+        self.jfo_slots.clear(slot);
     }
 }
