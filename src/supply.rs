@@ -228,8 +228,12 @@ impl Closure {
 struct SlotMemory {
     /// Per orifice: last pocket pressure, Pa (NaN: none yet).
     pocket: Vec<f64>,
-    /// Film flow response over the last unknown set: (orifice indices, row-major K).
-    k: Option<(Vec<usize>, Vec<f64>)>,
+    /// Film flow responses over the last unknown sets, the latest first: (orifice indices,
+    /// row-major K). A rule that switches rows on and off (R4's window) alternates between
+    /// sets, and a call that needs no K (every valve open, or no unknown) keeps them: with
+    /// one K for the last set only, g R4 12 MPa measured a fresh K after ≈ 700 of its 19 000
+    /// calls that the set before had left behind.
+    k: Vec<(Vec<usize>, Vec<f64>)>,
 }
 
 /// Film solves with the supply model wrapped around them (see the module docs).
@@ -247,6 +251,9 @@ pub struct SupplyFilm {
     flow_noise_rel: Option<f64>,
     /// Film solves done, all calls together.
     pub solves: usize,
+    /// Continuity tolerance of blind pockets and shut check valves, fraction of their flow
+    /// scale (`TOL_Q` unless [`with_shut_tolerance`](Self::with_shut_tolerance) loosened it).
+    shut_tol: f64,
 }
 
 /// Converged when the next quasi-Newton step moves no pocket pressure by more than
@@ -266,6 +273,10 @@ const ACCEPT: f64 = 1e-3;
 /// Needed besides the step test: at a kink of Q(x) a 1e-12 step in x still moves Q by the
 /// hole's 10³–10⁴× larger conductance.
 const TOL_Q: f64 = 1e-11;
+/// The shut-pocket tolerance of an iterative film per unit of its relative residual (see
+/// [`SupplyFilm::with_shut_tolerance`]): 100, i.e. 10⁻⁶ at SOR's default 1e-8, ≈ 3–10× the
+/// 1–3·10⁻⁷ its orifice flows carry there (see `NOISE_STEP`).
+pub const SHUT_TOL_PER_RESIDUAL: f64 = 100.0;
 /// The line search stops halving a fresh-K step below this (× P_ref): shorter steps than
 /// that are below any backend's noise in a pocket pressure.
 const NOISE_ACCEPT: f64 = 1e-9;
@@ -302,6 +313,8 @@ const NOISE_Q_FACTOR: f64 = 8.0;
 /// diagonal, and the iteration stalled 10× above the noise. Only for a noisy film (a backend
 /// reporting flow noise > 0).
 const K_RESOLVE_FACTOR: f64 = 50.0;
+/// Unknown sets whose K a slot keeps (see `SlotMemory::k`).
+const K_SETS: usize = 4;
 /// Longest difference step of K on a noisy film, × P_ref (see `K_RESOLVE_FACTOR`).
 const K_STEP_MAX: f64 = 0.05;
 
@@ -309,7 +322,24 @@ impl SupplyFilm {
     /// A wrapper for `model` (its `laws` must have one entry per orifice of the bearings
     /// it will be used with).
     pub fn new(model: SupplyModel) -> Self {
-        SupplyFilm { model, per_orifice: None, grids: HashMap::new(), source_grid: None, slots: vec![], flow_noise_rel: None, solves: 0 }
+        SupplyFilm { model, per_orifice: None, grids: HashMap::new(), source_grid: None, slots: vec![], flow_noise_rel: None, solves: 0, shut_tol: TOL_Q }
+    }
+
+    /// This wrapper on an iterative film (SOR, the GPU) with relative residual `residual`: a
+    /// call is also converged once every blind pocket and shut check valve (whose flow must
+    /// be 0) is within [`SHUT_TOL_PER_RESIDUAL`] × `residual` (at most `CAP_ACCEPT`) of the
+    /// flow P_ref drives through the film (`flow_scale`'s floor K_aa·P_ref), its restrictors
+    /// still within `TOL_Q` of their flow. Below that the film's flows are its solver's
+    /// noise, and the iteration went on measuring K afresh and re-solving until the
+    /// warm-started SOR happened to settle further: on the engine's g R4 12 MPa (90×21)
+    /// ≈ 1 500 calls took ≈ 15 film solves, 6–9 of them after the error had stalled near
+    /// 2·10⁻⁷. A pocket pressure off by 10⁻⁶ of that scale is off by ≈ 10⁻⁶·P_ref (tens of Pa
+    /// at tens of MPa). Restrictors keep `TOL_Q`: their scale's floor is the flow at an
+    /// ambient pocket, up to 10³× their flow. The full bundled `ice_hybrid_rules` took 10 %
+    /// fewer film solves, within 5.7·10⁻⁵ of before in h_min and 5·10⁻⁴ in p_max.
+    pub fn with_shut_tolerance(mut self, residual: f64) -> Self {
+        self.shut_tol = (SHUT_TOL_PER_RESIDUAL * residual).clamp(TOL_Q, CAP_ACCEPT);
+        self
     }
 
     /// The supply model.
@@ -352,7 +382,7 @@ impl SupplyFilm {
             self.slots.resize_with(slot + 1, SlotMemory::default);
         }
         if self.slots[slot].pocket.len() != n {
-            self.slots[slot] = SlotMemory { pocket: vec![f64::NAN; n], k: None };
+            self.slots[slot] = SlotMemory { pocket: vec![f64::NAN; n], k: vec![] };
         }
         let check = self.model.check_valve;
         let roles: Vec<Role> = bearing
@@ -468,7 +498,9 @@ impl SupplyFilm {
         }
         let m = unknown.len();
         let flow_noise = self.flow_noise_rel.unwrap_or(0.0);
-        let mut k: Option<Vec<f64>> = mem.k.as_ref().filter(|(u, _)| *u == unknown).map(|(_, k)| k.clone());
+        let shut_tol = self.shut_tol;
+        let mut k: Option<Vec<f64>> = mem.k.iter().find(|(u, _)| *u == unknown).map(|(_, k)| k.clone());
+        let kept = k.is_some();
         let mut solves = 0usize;
         let mut run = |p: &[f64]| -> Result<FilmResult, FilmError> {
             solves += 1;
@@ -497,7 +529,9 @@ impl SupplyFilm {
                 let k_diag = |k: &Option<Vec<f64>>, a: usize| k.as_ref().map(|kk| kk[a * m + a]).filter(|v| *v > 0.0).unwrap_or(0.0);
                 let scales: Vec<f64> = (0..m).map(|a| flow_scale(&closures[a], x[a], qf[a], k_diag(&k, a) * p_ref)).collect();
                 let (f_rel, phi) = continuity(&closures, &x, &qf, &scales);
-                if f_rel <= TOL_Q {
+                // Or, on an iterative film, its shut pockets within the film's flow floor (and
+                // its restrictors within `TOL_Q`): see `SupplyFilm::with_shut_tolerance`.
+                if f_rel <= TOL_Q || (shut_tol > TOL_Q && shut_within(&closures, &x, &qf, &scales, shut_tol)) {
                     return Ok(r);
                 }
                 // On a noisy film, an iterate whose continuity errors are all within a small
@@ -653,7 +687,22 @@ impl SupplyFilm {
         for &i in &unknown {
             mem.pocket[i] = p[i];
         }
-        mem.k = k.map(|k| (unknown, k));
+        // This set's K goes first; a kept K this call dropped without measuring another is
+        // forgotten; the other sets' stay.
+        let had = mem.k.iter().position(|(u, _)| *u == unknown);
+        match (k, had) {
+            (Some(k), h) => {
+                if let Some(h) = h {
+                    mem.k.remove(h);
+                }
+                mem.k.insert(0, (unknown, k));
+                mem.k.truncate(K_SETS);
+            }
+            (None, Some(h)) if kept => {
+                mem.k.remove(h);
+            }
+            (None, _) => {}
+        }
         Ok(r)
     }
 }
@@ -692,6 +741,20 @@ fn continuity(closures: &[Closure], x: &[f64], q_film: &[f64], scales: &[f64]) -
         phi += e * e;
     }
     (f_rel, phi)
+}
+
+/// Whether every restricted unknown's continuity error is within `TOL_Q` of its flow scale,
+/// and every blind pocket's or shut valve's (its target flow 0, its scale the flow P_ref
+/// drives through the film) within `tol_shut`.
+fn shut_within(closures: &[Closure], x: &[f64], q_film: &[f64], scales: &[f64], tol_shut: f64) -> bool {
+    closures.iter().enumerate().all(|(a, c)| {
+        let (f, tol) = match *c {
+            Closure::Valve { ps } if x[a] <= ps && q_film[a] >= 0.0 => (0.0, TOL_Q),
+            Closure::Restricted { .. } => (c.flow(x[a]).0 - q_film[a], TOL_Q),
+            _ => (c.flow(x[a]).0 - q_film[a], tol_shut),
+        };
+        f == 0.0 || (scales[a] > 0.0 && f.abs() <= tol * scales[a])
+    })
 }
 
 /// Whether every unknown's continuity error |q − Q| (as in [`continuity`]) is at most

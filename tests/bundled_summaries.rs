@@ -35,6 +35,15 @@
 //! (injected flow), keep their status and the ranking, and take 2 943 and 4 235 film solves
 //! instead of 4 339 and 6 780.
 //!
+//! Re-pinned a fifth time on purpose (session 13, issue #15: on an SOR or GPU film a shut
+//! check valve or blind pocket closes once its continuity is within 100 × the solver's
+//! residual of its flow scale, `SupplyFilm::with_shut_tolerance`, and a slot keeps the film
+//! response K of its last four unknown sets instead of one). `ice_chl`, `hrc_chl`,
+//! `hrc_flexible` and the design-space shard (capillaries, which keep the tight tolerance)
+//! are unchanged; `hrc_hybrid`, `ice_hybrid_rules` and `ice_injector` keep every status and
+//! their top 10, and move by ≤ 3.1e-6 (h_min), 4.9e-5 (p_max), 8.8e-6 (friction) and 4.9e-6
+//! (injected flow), with 9 % fewer film solves on `ice_hybrid_rules` (368 474 → 335 129).
+//!
 //! The hash covers every summary column but `wall_s`, rows by `candidate_id`, columns by
 //! name, floats by their bits (NaN as `nan`). It is exact on one machine class: the solvers
 //! are deterministic, but a CPU with other SIMD paths in a dependency could move the last

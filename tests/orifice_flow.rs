@@ -455,3 +455,48 @@ fn shut_valve_pockets_close_on_flows_with_f32_noise() {
         assert!(rel(r.p_inj_pa[i], exact.p_inj_pa[i]) < 1e-2, "pocket {i}: {} vs {}", r.p_inj_pa[i], exact.p_inj_pa[i]);
     }
 }
+
+/// `SupplyFilm::with_shut_tolerance` (the run layer's choice on SOR and the GPU): a blind
+/// pocket on an SOR film at its default 1e-8 residual closes within the film's flow noise,
+/// in no more film solves than at the exact-film tolerance, and at the pocket pressure the
+/// LU reference finds to 1e-5 of the film's p_max (session 13: 9 against 17 film solves at
+/// ε 0.6, the pocket within 0.6 Pa of LU's 8 519 Pa on a 3.6 MPa film).
+#[test]
+fn shut_pockets_on_an_iterative_film_close_at_its_noise() {
+    let b = engine(180.0);
+    let g = Grid::new(&b, SPEC).unwrap();
+    let o = opts(true);
+    let pocket = model(2, Idle::Pocket, true, Law::Bare);
+    let mut lu = backend(SolverKind::Lu).unwrap();
+    let sor = || OwnBackend(make_backend(SolverKind::Sor, SolverParams::default()).unwrap());
+    for s in states() {
+        let reference = supplied(&mut lu, &b, &g, &o, &s, &pocket, &[0.0]);
+        let q_open = supplied(&mut lu, &b, &g, &o, &s, &model(2, Idle::Drain, false, Law::Bare), &[5e6]).q_inj_m3_s.iter().map(|q| q.abs()).fold(0.0, f64::max);
+        let run = |loose: bool| {
+            let mut f = SupplyFilm::new(pocket.clone());
+            if loose {
+                f = f.with_shut_tolerance(SolverParams::default().tolerance);
+            }
+            let r = f.solve(&mut sor(), 0, &b, &g, &o, &s, &[0.0]).unwrap();
+            (r, f.solves)
+        };
+        let ((strict, n_strict), (loose, n_loose)) = (run(false), run(true));
+        println!(
+            "state {:?}: film p_max {:.0} Pa; pocket pressures LU {:?}, SOR strict {:?} ({n_strict} solves), SOR at its noise {:?} ({n_loose} solves)",
+            (s.x_m, s.y_m),
+            reference.p_max_pa,
+            reference.p_inj_pa,
+            strict.p_inj_pa,
+            loose.p_inj_pa
+        );
+        assert!(n_loose <= n_strict, "{n_loose} film solves at the film's noise against {n_strict}");
+        for (r, name) in [(&strict, "strict"), (&loose, "at its noise")] {
+            for (p, p_lu) in r.p_inj_pa.iter().zip(&reference.p_inj_pa) {
+                assert!((p - p_lu).abs() < 1e-5 * reference.p_max_pa, "SOR {name}: pocket {p} Pa against LU {p_lu} Pa (film p_max {} Pa)", reference.p_max_pa);
+            }
+            for q in &r.q_inj_m3_s {
+                assert!(q.abs() <= 1e-5 * q_open, "SOR {name}: pocket flow {q} against an open hole's {q_open}");
+            }
+        }
+    }
+}

@@ -512,7 +512,13 @@ fn run_case_ii(study: &Study, case: &Case, film_handle: Option<&mut dyn CaseFilm
         return Ok(run_cycle(&mech, &pressure, case.speed_rpm, &mut film, &study.integration, bearing.clearance_m)?);
     }
     let grid = Grid::new(bearing, study.film.grid)?;
-    let mut supply = (!bearing.orifices.is_empty()).then(|| supply_model(study, bearing, &grid, coupling.is_some())).transpose()?.map(SupplyFilm::new);
+    // An iterative film's shut pockets close to its solver's noise (`SupplyFilm::with_shut_tolerance`).
+    let iterative = matches!(study.film.solver, crate::backend::SolverKind::Sor | crate::backend::SolverKind::Gpu);
+    let mut supply = (!bearing.orifices.is_empty())
+        .then(|| supply_model(study, bearing, &grid, coupling.is_some()))
+        .transpose()?
+        .map(SupplyFilm::new)
+        .map(|f| if iterative { f.with_shut_tolerance(study.film.solver_params.tolerance) } else { f });
     let mut own = None;
     let backend = handle(study, film_handle, &mut own)?;
     // Newton's tolerance and difference step follow the backend's measured force noise (0
