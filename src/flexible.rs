@@ -48,7 +48,8 @@
 //! repeated until the orbits of all bearing nodes change by less than `periodic_tol` ×
 //! clearance at every step — and with JFO cavitation each film's content ∫θh dA by less
 //! than `periodic_tol` of its largest in the cycle. A period-two orbit ends the run as
-//! [`CycleError::PeriodTwo`], as in case II.
+//! [`CycleError::PeriodTwo`], and one that stops settling as [`CycleError::NotSettling`], as
+//! in case II.
 
 use crate::bearing::{Bearing, JournalState};
 use crate::cycle::{CycleError, CycleResult, CycleSample, CycleSettings, Periodicity, content_change, fd_step_max, noise_tolerance, orbit_change, unresolved_fd_step};

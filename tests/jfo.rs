@@ -457,19 +457,27 @@ fn engine_cycle_mass_balance_and_time_step_convergence() {
     assert!(hf > h1 && cf < cav1 && qf > q1, "a 0.3 MPa supply line must feed the film: h_min {h1} → {hf}, cavitated {cav1} → {cf}, supply {q1} → {qf}");
 }
 
-/// `e R2 8 MPa` of `studies/ice_hybrid_rules.toml` (one hole at 270°, R2 at 8 MPa) under JFO at
-/// the study's 90×21 grid, 720 steps and default `[integration]`, one study per integrator.
-fn e_r2_8mpa_jfo(steps: usize, integration: &str, tag: &str) -> polars::prelude::DataFrame {
+/// One candidate of `studies/ice_hybrid_rules.toml` — `layout` (e.g. `{ name = "e",
+/// angles_deg = [270] }`), one rule preset at one `P_high` — under JFO on `grid` with
+/// `steps` output steps and `integration` added to `[integration]`.
+fn hybrid_rules_jfo(layout: &str, preset: &str, p_high_mpa: u32, grid: &str, steps: usize, integration: &str, tag: &str) -> polars::prelude::DataFrame {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/studies/ice_hybrid_rules.toml")).unwrap();
     let layouts_from = text.find("layouts = [").unwrap();
     let layouts_to = layouts_from + text[layouts_from..].find("]\n").unwrap() + 2;
-    let text = format!("{}layouts = [{{ name = \"e\", angles_deg = [270] }}]\n{}", &text[..layouts_from], &text[layouts_to..])
+    let rules = format!("presets = [\"{preset}\"], p_high_mpa = [{p_high_mpa}]");
+    let text = format!("{}layouts = [{layout}]\n{}", &text[..layouts_from], &text[layouts_to..])
         .replace("cavitation = \"gumbel\"", "cavitation = \"jfo\"")
+        .replace("grid = \"90x21\"", &format!("grid = \"{grid}\""))
         .replace("include_conventional = true", "include_conventional = false")
-        .replace("presets = [\"R1\", \"R2\", \"R3\", \"R4\"], p_high_mpa = [6, 8, 10, 12]", "presets = [\"R2\"], p_high_mpa = [8]")
+        .replace("presets = [\"R1\", \"R2\", \"R3\", \"R4\"], p_high_mpa = [6, 8, 10, 12]", &rules)
         .replace("steps_per_cycle = 720", &format!("steps_per_cycle = {steps}\n{integration}"));
-    assert!(text.contains("presets = [\"R2\"]") && text.contains("cavitation = \"jfo\"") && text.contains("[270] }]"), "the bundled study changed: {text}");
+    assert!(text.contains(&rules) && text.contains("cavitation = \"jfo\"") && text.contains(&format!("grid = \"{grid}\"")) && text.contains(layout), "the bundled study changed: {text}");
     common::read(&common::run_study(&text, tag).join("summary.parquet"))
+}
+
+/// `e R2 8 MPa` (one hole at 270°, R2 at 8 MPa) under JFO at the study's 90×21 grid.
+fn e_r2_8mpa_jfo(steps: usize, integration: &str, tag: &str) -> polars::prelude::DataFrame {
+    hybrid_rules_jfo("{ name = \"e\", angles_deg = [270] }", "R2", 8, "90x21", steps, integration, tag)
 }
 
 /// Regression (session 13): `e R2 8 MPa` under JFO at the bundled study's 90×21 grid and 720
@@ -498,4 +506,22 @@ fn e_r2_8mpa_jfo_starved_film_reaches_its_orbit_at_720_steps() {
         assert!((a / b - 1.0).abs() < 5e-3, "{c}: 720 steps {a} against 1440 steps {b}");
     }
     assert!(col(&d720, "cycles")[0] <= 10.0, "cycles {}", col(&d720, "cycles")[0]);
+}
+
+/// Regression (session 13): `f R4 12 MPa` of the bundled engine study (holes at 180° and
+/// 225°, R4's attitude window) under JFO never settles: at 90×21 its cycle-to-cycle change
+/// stayed at 1–6·10⁻² c for all 30 cycles ("not periodic after 30 cycles", 16 s). It now
+/// ends as "orbit not settling" once the last 4 cycles' best change is no better than the 4
+/// before (`cycle::CycleError::NotSettling`): after 14 cycles there (7.2 s), and on this
+/// test's 36×9 grid after 10, the last 4 changes ≥ 3.8·10⁻² c — well before `max_cycles`.
+#[test]
+fn f_r4_12mpa_jfo_orbit_that_stops_settling_ends_early() {
+    let s = hybrid_rules_jfo("{ name = \"f\", angles_deg = [180, 225] }", "R4", 12, "36x9", 720, "", "fr4jfo36");
+    let status = s.column("status").unwrap().str().unwrap().get(0).unwrap().to_string();
+    let error = s.column("error").unwrap().str().unwrap().get(0).unwrap_or("").to_string();
+    println!("{status}: {error}");
+    assert_eq!(status, "failed", "{error}");
+    assert!(error.starts_with("orbit not settling after "), "{error}");
+    let cycles: usize = error.trim_start_matches("orbit not settling after ").split(' ').next().unwrap().parse().unwrap();
+    assert!((9..30).contains(&cycles), "{error}");
 }

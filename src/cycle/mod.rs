@@ -22,7 +22,9 @@
 //! repeats every second cycle — two consecutive cycles each within `periodic_tol` of the
 //! cycle two before, while consecutive cycles are not, and their change no longer falls fast
 //! enough to pass within `max_cycles` — is a period-two (subharmonic) orbit and ends the run
-//! as [`CycleError::PeriodTwo`] at once rather than after `max_cycles`.
+//! as [`CycleError::PeriodTwo`] at once rather than after `max_cycles`; and an orbit whose
+//! change has stopped falling (the best of the last 4 cycles no better than the best of the 4
+//! before, above 10 × `periodic_tol`) ends as [`CycleError::NotSettling`].
 //!
 //! Cost (issue #15): the Newton scheme's Jacobian is rebuilt by finite differences at every
 //! iteration (`jacobian = "fresh"`, the default) or kept and secant-updated across steps
@@ -432,6 +434,22 @@ pub enum CycleError {
         /// Largest change between cycles two apart over the last two cycles.
         change_two: f64,
     },
+    /// The orbit stopped settling: over the last [`SETTLE_WINDOW`] cycles the cycle-to-cycle
+    /// change never fell below its best of the [`SETTLE_WINDOW`] cycles before, and stayed
+    /// above [`SETTLE_FLOOR`] × `periodic_tol` (see `not_settling`). A chaotic or
+    /// quasi-periodic orbit (an R4 window under JFO: changes of 1–6·10⁻² c for 30 cycles),
+    /// recorded once that is plain rather than after `max_cycles`.
+    #[error("orbit not settling after {cycles} cycles: the change stayed at or above {recent:.3e} of the clearance over the last {window} cycles (best of the {window} before: {before:.3e})")]
+    NotSettling {
+        /// Cycles run.
+        cycles: usize,
+        /// Cycles in each of the two windows compared.
+        window: usize,
+        /// Smallest change over the last `window` cycles (as in [`CycleError::NotPeriodic`]).
+        recent: f64,
+        /// Smallest change over the `window` cycles before those.
+        before: f64,
+    },
     /// Invalid settings, or the drive stalled (the message says which).
     #[error("settings: {0}")]
     Settings(String),
@@ -762,11 +780,13 @@ pub(crate) struct Periodicity<T> {
     last_two: f64,
     /// Change between the last two cycles (∞ before the second).
     pub(crate) change: f64,
+    /// Every cycle-to-cycle change so far, oldest first.
+    changes: Vec<f64>,
 }
 
 impl<T> Periodicity<T> {
     pub(crate) fn new() -> Self {
-        Periodicity { prev: None, prev_two: None, last_two: f64::INFINITY, change: f64::INFINITY }
+        Periodicity { prev: None, prev_two: None, last_two: f64::INFINITY, change: f64::INFINITY, changes: vec![] }
     }
 
     /// Takes cycle `cycle`'s trace; `distance` is the change between two traces. `Ok(true)`:
@@ -789,6 +809,10 @@ impl<T> Periodicity<T> {
                     return Err(CycleError::PeriodTwo { cycles: cycle, change: self.change, change_two: two.max(self.last_two) });
                 }
                 self.last_two = two;
+            }
+            self.changes.push(self.change);
+            if let Some((recent, before)) = not_settling(&self.changes, settings.periodic_tol) {
+                return Err(CycleError::NotSettling { cycles: cycle, window: SETTLE_WINDOW, recent, before });
             }
         }
         self.prev_two = self.prev.replace(now);
@@ -824,6 +848,31 @@ pub(crate) fn period_two_stalled(change: f64, prev_change: f64, cycle: usize, se
     }
     let needed = (settings.periodic_tol / change).ln() / ratio.ln();
     needed > settings.max_cycles.saturating_sub(cycle) as f64
+}
+
+/// Cycles in each of the two windows the settling test compares (see
+/// [`CycleError::NotSettling`]): 4, so that the test first runs after 9 cycles, where the
+/// orbits that settle at all have fallen by orders of magnitude (the engine's JFO film, the
+/// slowest here, ≈ 0.6× per cycle).
+pub const SETTLE_WINDOW: usize = 4;
+/// The settling test leaves a run alone whose best recent change is within this many
+/// `periodic_tol`: a change near the tolerance may wander on a solver's noise (ice_chl's JFO
+/// film content: 4.8·10⁻³, 2.9·10⁻³, 6.7·10⁻³ before its periodic 8.4·10⁻⁴).
+pub const SETTLE_FLOOR: f64 = 10.0;
+
+/// `Some((recent, before))` when the cycle-to-cycle changes `changes` (oldest first) have
+/// stopped settling: the smallest of the last [`SETTLE_WINDOW`] is no smaller than the
+/// smallest of the [`SETTLE_WINDOW`] before them, and above [`SETTLE_FLOOR`] × `periodic_tol`.
+/// A geometric decrease at any rate passes (each window's best is the previous window's
+/// times r⁴ < 1), and so does a sequence that keeps setting new lows.
+pub(crate) fn not_settling(changes: &[f64], periodic_tol: f64) -> Option<(f64, f64)> {
+    let n = changes.len();
+    if n < 2 * SETTLE_WINDOW {
+        return None;
+    }
+    let best = |w: &[f64]| w.iter().cloned().fold(f64::INFINITY, f64::min);
+    let (before, recent) = (best(&changes[n - 2 * SETTLE_WINDOW..n - SETTLE_WINDOW]), best(&changes[n - SETTLE_WINDOW..]));
+    (recent >= before && recent > SETTLE_FLOOR * periodic_tol).then_some((recent, before))
 }
 
 /// What the periodicity test compares between two cycles.
@@ -863,6 +912,25 @@ impl CycleTrace {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The settling test: a run whose changes stall above 10 × periodic_tol ends (the JFO
+    /// f R4 12 MPa sequence, 90×21, session 13); a geometric decrease at 0.9 per cycle, a
+    /// decrease with setbacks (ice_chl's JFO film, session 13) and a stall near the tolerance
+    /// do not.
+    #[test]
+    fn not_settling_only_when_the_changes_stop_falling() {
+        let tol = 1e-3;
+        let f_r4 = [5.985e-1, 4.830e-2, 4.859e-2, 2.709e-2, 2.463e-2, 2.212e-2, 3.952e-2, 3.821e-2, 2.009e-2, 5.071e-2, 5.102e-2, 5.965e-2, 4.132e-2];
+        let first = (1..=f_r4.len()).find(|&n| not_settling(&f_r4[..n], tol).is_some());
+        assert_eq!(first, Some(13), "the f R4 sequence stalls at its 13th change (cycle 14)");
+        assert_eq!(not_settling(&f_r4, tol), Some((4.132e-2, 2.009e-2)), "recent best, and the best of the window before");
+        let geometric: Vec<f64> = (0..30).map(|k| 0.5 * 0.9f64.powi(k)).collect();
+        assert!((1..=30).all(|n| not_settling(&geometric[..n], tol).is_none()));
+        let ice_chl = [0.74, 0.097, 0.046, 0.028, 0.017, 0.0115, 0.0067, 0.0056, 0.0036, 0.0048, 0.0029, 0.0067];
+        assert!((1..=ice_chl.len()).all(|n| not_settling(&ice_chl[..n], tol).is_none()));
+        let near_tol = [0.5, 0.1, 0.01, 5e-3, 6e-3, 5e-3, 7e-3, 6e-3, 5e-3, 8e-3, 6e-3];
+        assert!(not_settling(&near_tol, tol).is_none(), "changes within 10 × periodic_tol are left to run");
+    }
 
     /// A slowly decaying subharmonic that the cycle budget still resolves is not failed as
     /// period two; a stalled one, or one too slow for the cycles left, is.
