@@ -17,6 +17,9 @@ fn with_cavitation(text: &str, cav: &str, grid: &str) -> String {
                 format!("grid = \"{grid}\"")
             } else if t.starts_with("speed_rpm =") {
                 "speed_rpm = 3000".to_string()
+            } else if cav == "jfo" && t.starts_with("include_conventional =") {
+                // The picks are hybrid; a periodic JFO film's conventional bearing is refused.
+                "include_conventional = false".to_string()
             } else {
                 l.to_string()
             }

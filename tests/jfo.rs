@@ -348,6 +348,14 @@ fn study_file_accepts_cavitation_jfo() {
     assert!(e.contains("integration.integrator") && e.contains("[rotor]"), "{e}");
     let e = oilfilm::study::Study::from_str_named(&format!("{gum}integrator = \"bdf3\"\n"), "a.toml").unwrap_err().to_string();
     assert!(e.contains("bdf3") && e.contains("trapezoidal") && e.contains("bdf2"), "{e}");
+    // A hybrid study's conventional baseline under JFO needs a feed: refused on the periodic
+    // film [hybrid] defaults to, accepted with the supply line (`boundary = "max_gap"`) or
+    // without the baseline.
+    let hyb = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/studies/ice_hybrid_rules.toml")).unwrap().replace("cavitation = \"gumbel\"", "cavitation = \"jfo\"");
+    let e = oilfilm::study::Study::from_str_named(&hyb, "h.toml").unwrap_err().to_string();
+    assert!(e.contains("hybrid.include_conventional") && e.contains("jfo") && e.contains("max_gap") && e.contains("runs dry"), "{e}");
+    oilfilm::study::Study::from_str_named(&hyb.replace("cavitation = \"jfo\"", "cavitation = \"jfo\"\nboundary = \"max_gap\""), "h.toml").unwrap();
+    oilfilm::study::Study::from_str_named(&hyb.replace("include_conventional = true", "include_conventional = false"), "h.toml").unwrap();
 }
 
 /// The engine main bearing (tests/common) through `oilfilm run` with `cavitation = "jfo"`:

@@ -188,6 +188,15 @@ fn handle<'a, 'b: 'a>(study: &Study, film: Option<&'a mut (dyn CaseFilm + 'b)>, 
 /// −0.06 %, a-R3's from +0.73 % to +0.61 %).
 pub const RULE_LEFT_LIMIT_DEG: f64 = 1e-6;
 
+/// With JFO cavitation a Newton step whose corrector fails is split at least this many times
+/// (`CycleSettings::step_splits`) before the candidate fails. A JFO film's force has kinks
+/// where nodes switch between full and ruptured, and Newton can stall on one just above its
+/// tolerance: on the bundled engine study under JFO with a supply line (session 13) three
+/// candidates failed so at 720 steps (changes of 9·10⁻⁹, 1.4·10⁻⁸ and 3.2·10⁻⁷ m), and
+/// `h R3 12 MPa` ran with splits. The settling test (`cycle::CycleError::NotSettling`) ends
+/// the orbits that never settle, for which rescued steps would otherwise buy 30 cycles.
+pub const JFO_STEP_SPLITS: usize = 3;
+
 /// Samples each row's rule once per time step (thesis §6.2.2, Fig. 6.20) at the thesis
 /// crank angle θc and the journal's attitude angle.
 ///
@@ -485,6 +494,8 @@ fn run_case_ii(study: &Study, case: &Case, film_handle: Option<&mut dyn CaseFilm
         if settings.integrator == Integrator::Auto {
             settings.integrator = Integrator::Bdf2;
         }
+        // And a failing step is split (at least `JFO_STEP_SPLITS` times; see there).
+        settings.step_splits = settings.step_splits.max(JFO_STEP_SPLITS);
     }
     let mut clock = ContentClock::new(study, &opts, cycle_deg, 1);
     let accepted = std::cell::Cell::new(false);

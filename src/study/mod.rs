@@ -486,6 +486,16 @@ impl Study {
             g.validate(&self.bearing).map_err(|e| StudyError::Parse { file: file.to_string(), message: format!("film.{e}") })?;
         }
         if let Some(h) = &self.hybrid {
+            // A conventional bearing on a periodic film has no feed: under JFO it runs dry (the
+            // content drains through the sides; session 13, ice_hybrid_rules: "not settling"),
+            // and every candidate's power saving, taken against it, is lost.
+            if h.include_conventional && self.film.cavitation == Some(Cavitation::Jfo) && self.film_options().boundary == CircumferentialBoundary::Periodic {
+                return Err(range(
+                    "hybrid.include_conventional",
+                    "true".into(),
+                    "false with cavitation = \"jfo\" on a periodic film (boundary = \"periodic\", the [hybrid] default), whose conventional bearing has no oil feed and runs dry; or set [film] boundary = \"max_gap\": a supply line at the largest gap (at supply_pressure_pa) then feeds every candidate",
+                ));
+            }
             if !(h.land_ratio > 0.0 && h.land_ratio < 0.5) {
                 return Err(range("hybrid.land_ratio", h.land_ratio.to_string(), "0 < land_ratio < 0.5"));
             }
