@@ -1,0 +1,186 @@
+//! The periodicity test of the coupled cycles (case II here, case III in `crate::flexible`):
+//! when a cycle repeats the one before within `periodic_tol` (the orbit, the speed, an
+//! injector's pressures, a JFO film's content), when an orbit has period two
+//! ([`CycleError::PeriodTwo`]) and when it has stopped settling ([`CycleError::NotSettling`]).
+
+use super::{CycleError, CycleSettings};
+
+/// The periodicity test over the cycles' traces `T` (module docs), shared by case II and
+/// case III (`crate::flexible`): a cycle within `periodic_tol` of the one before ends the
+/// run; a period-two orbit ([`period_two_stalled`]) fails it.
+pub(crate) struct Periodicity<T> {
+    /// The last cycle and the one before it.
+    prev: Option<T>,
+    prev_two: Option<T>,
+    /// Change between the last cycle and the one two before it.
+    last_two: f64,
+    /// Change between the last two cycles (∞ before the second).
+    pub(crate) change: f64,
+    /// Every cycle-to-cycle change so far, oldest first.
+    changes: Vec<f64>,
+}
+
+impl<T> Periodicity<T> {
+    pub(crate) fn new() -> Self {
+        Periodicity { prev: None, prev_two: None, last_two: f64::INFINITY, change: f64::INFINITY, changes: vec![] }
+    }
+
+    /// Takes cycle `cycle`'s trace; `distance` is the change between two traces. `Ok(true)`:
+    /// periodic (the cycle repeats the one before); `Err`: a period-two orbit.
+    pub(crate) fn push(&mut self, now: T, cycle: usize, settings: &CycleSettings, distance: impl Fn(&T, &T) -> f64) -> Result<bool, CycleError> {
+        if let Some(before) = &self.prev {
+            let prev_change = self.change;
+            self.change = distance(&now, before);
+            if self.change < settings.periodic_tol {
+                return Ok(true);
+            }
+            // A period-two orbit (R4 windows: the orbit alternates between two paths along
+            // the window's edge) never passes the test above; 30 cycles of it cost 103 s of
+            // the bundled engine study's 454 core-seconds (issue #15). Two consecutive cycles
+            // that each repeat the one two before, while consecutive cycles do not, end the
+            // run with that finding.
+            if let Some(older) = &self.prev_two {
+                let two = distance(&now, older);
+                if two < settings.periodic_tol && self.last_two < settings.periodic_tol && period_two_stalled(self.change, prev_change, cycle, settings) {
+                    return Err(CycleError::PeriodTwo { cycles: cycle, change: self.change, change_two: two.max(self.last_two) });
+                }
+                self.last_two = two;
+            }
+            self.changes.push(self.change);
+            if let Some((recent, before)) = not_settling(&self.changes, settings.periodic_tol) {
+                return Err(CycleError::NotSettling { cycles: cycle, window: SETTLE_WINDOW, recent, before });
+            }
+        }
+        self.prev_two = self.prev.replace(now);
+        Ok(false)
+    }
+}
+
+/// Largest distance between two orbits sampled at the same steps, × `clearance_m`.
+pub(crate) fn orbit_change(a: &[[f64; 2]], b: &[[f64; 2]], clearance_m: f64) -> f64 {
+    a.iter().zip(b).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f64::max) / clearance_m
+}
+
+/// Largest change of a film's content ∫θh dA between two cycles, relative to the largest
+/// content of `now` (JFO: a ruptured zone can still fill or drain while the orbit already
+/// repeats); `None` where there is no content to compare.
+pub(crate) fn content_change(now: &[f64], before: &[f64]) -> Option<f64> {
+    let scale = now.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    (scale > 0.0 && now.len() == before.len()).then(|| now.iter().zip(before).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / scale)
+}
+
+/// Whether an orbit whose cycles two apart already repeat ends the run as
+/// [`CycleError::PeriodTwo`]: unless its consecutive change (`change`, the cycle before
+/// `prev_change`) still falls fast enough to pass `periodic_tol` within the cycles left. An
+/// orbit x* + a·rⁿ with r near −1 repeats every second cycle long before it repeats every
+/// cycle (the two-apart change is |1 + r| of the consecutive one): at r = −0.9 and a change
+/// of 5·10⁻³ it needs 15 more cycles, which a 30-cycle budget still has at cycle 6; a
+/// change that does not fall (the bundled `g R4 8 MPa`: 5.104·10⁻³ cycle after cycle) never
+/// passes.
+pub(crate) fn period_two_stalled(change: f64, prev_change: f64, cycle: usize, settings: &CycleSettings) -> bool {
+    let ratio = change / prev_change;
+    if !(ratio < 1.0) {
+        return true;
+    }
+    let needed = (settings.periodic_tol / change).ln() / ratio.ln();
+    needed > settings.max_cycles.saturating_sub(cycle) as f64
+}
+
+/// Cycles in each of the two windows the settling test compares (see
+/// [`CycleError::NotSettling`]): 4, so that the test first runs after 9 cycles, where the
+/// orbits that settle at all have fallen by orders of magnitude (the engine's JFO film, the
+/// slowest here, ≈ 0.6× per cycle).
+pub const SETTLE_WINDOW: usize = 4;
+/// The settling test leaves a run alone whose best recent change is within this many
+/// `periodic_tol`: a change near the tolerance may wander on a solver's noise (ice_chl's JFO
+/// film content: 4.8·10⁻³, 2.9·10⁻³, 6.7·10⁻³ before its periodic 8.4·10⁻⁴).
+pub const SETTLE_FLOOR: f64 = 10.0;
+
+/// `Some((recent, before))` when the cycle-to-cycle changes `changes` (oldest first) have
+/// stopped settling: the smallest of the last [`SETTLE_WINDOW`] is no smaller than the
+/// smallest of the [`SETTLE_WINDOW`] before them, and above [`SETTLE_FLOOR`] × `periodic_tol`.
+/// A geometric decrease at any rate passes (each window's best is the previous window's
+/// times r⁴ < 1), and so does a sequence that keeps setting new lows.
+pub(crate) fn not_settling(changes: &[f64], periodic_tol: f64) -> Option<(f64, f64)> {
+    let n = changes.len();
+    if n < 2 * SETTLE_WINDOW {
+        return None;
+    }
+    let best = |w: &[f64]| w.iter().cloned().fold(f64::INFINITY, f64::min);
+    let (before, recent) = (best(&changes[n - 2 * SETTLE_WINDOW..n - SETTLE_WINDOW]), best(&changes[n - SETTLE_WINDOW..]));
+    (recent >= before && recent > SETTLE_FLOOR * periodic_tol).then_some((recent, before))
+}
+
+/// What the periodicity test compares between two cycles.
+pub(super) struct CycleTrace {
+    pub(super) orbit: Vec<[f64; 2]>,
+    pub(super) speeds: Vec<f64>,
+    pub(super) inj: Vec<Vec<f64>>,
+    /// The film's content per output step (JFO), or `None`.
+    pub(super) content: Option<Vec<f64>>,
+}
+
+impl CycleTrace {
+    /// The change from `before`: orbit × clearance, speed relative, and — when an injector
+    /// model runs — the injection pressures relative to the cycle's highest, and with JFO
+    /// cavitation the content relative to the cycle's largest (see the module docs).
+    pub(super) fn change_from(&self, before: &CycleTrace, settings: &CycleSettings, clearance_m: f64) -> f64 {
+        let mut change = orbit_change(&self.orbit, &before.orbit, clearance_m);
+        let dspeed = self.speeds.iter().zip(&before.speeds).map(|(a, b)| ((a - b) / b).abs()).fold(0.0, f64::max);
+        change = change.max(dspeed);
+        // Injection pressures too: an injector's rail can drift over many cycles while
+        // the orbit already repeats (relative to the cycle's highest injection pressure).
+        let p_scale = self.inj.iter().flatten().fold(0.0f64, |m, p| m.max(p.abs()));
+        if settings.periodic_injection && p_scale > 0.0 {
+            let dinj = self.inj.iter().zip(&before.inj).flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y).abs())).fold(0.0, f64::max) / p_scale;
+            change = change.max(dinj);
+        }
+        // The film's content too (JFO).
+        if let (Some(now), Some(before)) = (&self.content, &before.content)
+            && let Some(c) = content_change(now, before)
+        {
+            change = change.max(c);
+        }
+        change
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The settling test: a run whose changes stall above 10 × periodic_tol ends (the JFO
+    /// f R4 12 MPa sequence, 90×21, session 13); a geometric decrease at 0.9 per cycle, a
+    /// decrease with setbacks (ice_chl's JFO film, session 13) and a stall near the tolerance
+    /// do not.
+    #[test]
+    fn not_settling_only_when_the_changes_stop_falling() {
+        let tol = 1e-3;
+        let f_r4 = [5.985e-1, 4.830e-2, 4.859e-2, 2.709e-2, 2.463e-2, 2.212e-2, 3.952e-2, 3.821e-2, 2.009e-2, 5.071e-2, 5.102e-2, 5.965e-2, 4.132e-2];
+        let first = (1..=f_r4.len()).find(|&n| not_settling(&f_r4[..n], tol).is_some());
+        assert_eq!(first, Some(13), "the f R4 sequence stalls at its 13th change (cycle 14)");
+        assert_eq!(not_settling(&f_r4, tol), Some((4.132e-2, 2.009e-2)), "recent best, and the best of the window before");
+        let geometric: Vec<f64> = (0..30).map(|k| 0.5 * 0.9f64.powi(k)).collect();
+        assert!((1..=30).all(|n| not_settling(&geometric[..n], tol).is_none()));
+        let ice_chl = [0.74, 0.097, 0.046, 0.028, 0.017, 0.0115, 0.0067, 0.0056, 0.0036, 0.0048, 0.0029, 0.0067];
+        assert!((1..=ice_chl.len()).all(|n| not_settling(&ice_chl[..n], tol).is_none()));
+        let near_tol = [0.5, 0.1, 0.01, 5e-3, 6e-3, 5e-3, 7e-3, 6e-3, 5e-3, 8e-3, 6e-3];
+        assert!(not_settling(&near_tol, tol).is_none(), "changes within 10 × periodic_tol are left to run");
+    }
+
+    /// A slowly decaying subharmonic that the cycle budget still resolves is not failed as
+    /// period two; a stalled one, or one too slow for the cycles left, is.
+    #[test]
+    fn period_two_only_when_the_change_would_not_pass_in_time() {
+        let s = CycleSettings::default();
+        assert_eq!((s.periodic_tol, s.max_cycles), (1e-3, 30));
+        // r = −0.9 at 5e-3: 15.3 more cycles; 24 left at cycle 6, 10 left at cycle 20.
+        assert!(!period_two_stalled(5e-3, 5e-3 / 0.9, 6, &s));
+        assert!(period_two_stalled(5e-3, 5e-3 / 0.9, 20, &s));
+        // r = −0.99: 160 more cycles.
+        assert!(period_two_stalled(5e-3, 5e-3 / 0.99, 6, &s));
+        // Not falling (the bundled g R4 8 MPa), or rising.
+        assert!(period_two_stalled(5.104e-3, 5.104e-3, 6, &s));
+        assert!(period_two_stalled(5.2e-3, 5.1e-3, 6, &s));
+    }
+}
