@@ -23,6 +23,7 @@
 //! parallelised across grids, and a sequential factorisation is deterministic.
 
 use super::{ContentStep, Fields, FilmBackend, FilmProblem, JfoSlots, SolverParams};
+use crate::backend::jfo_slot_state;
 use crate::cavitation::Cavitation;
 use crate::film::{FilmResult, integrate};
 use crate::reynolds::{FilmContent, FilmError, Stencil};
@@ -373,17 +374,7 @@ impl FilmBackend for LuBackend {
         self.fields.get(slot).cloned()
     }
 
-    fn film_content(&mut self, slot: usize) -> Option<Vec<f64>> {
-        self.jfo_slots.film_content(slot)
-    }
-
-    fn commit_content(&mut self, slot: usize, dt_s: f64) {
-        self.jfo_slots.commit(slot, dt_s);
-    }
-
-    fn retime_content(&mut self, slot: usize, dt_s: f64) {
-        self.jfo_slots.retime(slot, dt_s);
-    }
+    jfo_slot_state!(jfo_slots);
 
     fn release(&mut self, slot: usize) {
         self.fields.take(slot);

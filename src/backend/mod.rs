@@ -354,6 +354,26 @@ impl ContentSteps {
     }
 }
 
+/// The [`FilmBackend`] JFO slot-state methods (`film_content`, `commit_content`,
+/// `retime_content`) of a backend that keeps its state in the [`JfoSlots`] field `$field`;
+/// `release` stays the backend's own (its warm starts differ) and calls `JfoSlots::clear`.
+macro_rules! jfo_slot_state {
+    ($field:ident) => {
+        fn film_content(&mut self, slot: usize) -> Option<Vec<f64>> {
+            self.$field.film_content(slot)
+        }
+
+        fn commit_content(&mut self, slot: usize, dt_s: f64) {
+            self.$field.commit(slot, dt_s);
+        }
+
+        fn retime_content(&mut self, slot: usize, dt_s: f64) {
+            self.$field.retime(slot, dt_s);
+        }
+    };
+}
+pub(crate) use jfo_slot_state;
+
 /// The JFO state every backend keeps per slot on the host, with the trait's slot-state
 /// semantics ([`FilmBackend::film_content`], [`commit_content`](FilmBackend::commit_content),
 /// [`retime_content`](FilmBackend::retime_content), the JFO part of

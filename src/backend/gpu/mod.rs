@@ -101,6 +101,7 @@ pub mod types;
 
 pub use super::Precision;
 use super::{ContentStep, FilmBackend, FilmProblem, JfoSlots, SolverParams};
+use crate::backend::jfo_slot_state;
 use crate::cavitation::{Cavitation, ClippedIntegral};
 use crate::film::FilmResult;
 use crate::reynolds::{FilmContent, FilmError, Stencil};
@@ -915,17 +916,7 @@ impl FilmBackend for GpuBackend {
         Some(v.into_iter().map(|x| x.max(0.0)).collect())
     }
 
-    fn film_content(&mut self, slot: usize) -> Option<Vec<f64>> {
-        self.jfo_slots.film_content(slot)
-    }
-
-    fn commit_content(&mut self, slot: usize, dt_s: f64) {
-        self.jfo_slots.commit(slot, dt_s);
-    }
-
-    fn retime_content(&mut self, slot: usize, dt_s: f64) {
-        self.jfo_slots.retime(slot, dt_s);
-    }
+    jfo_slot_state!(jfo_slots);
 
     fn release(&mut self, slot: usize) {
         if let Some(s) = self.slots.get_mut(slot).and_then(Option::take) {

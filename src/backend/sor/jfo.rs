@@ -20,15 +20,10 @@ use crate::reynolds::{FilmContent, FilmError, SUPPLY_CONTENT, Stencil};
 /// Runs on the colour-split [`Layout`] (see module docs): the same bits as
 /// [`jfo_sor_solve_reference`], 5–10× faster.
 pub fn jfo_sor_solve(s: &Stencil, p: &mut [f64], theta: &mut [f64], params: &SolverParams) -> Result<SorInfo, FilmError> {
-    let (nt, nz) = (s.nt, s.nz);
-    assert!(nt % 2 == 0 && nt >= 4 && nz >= 3, "red-black SOR needs an even Nθ ≥ 4 and Nz ≥ 3");
-    debug_assert_eq!(p.len(), nt * nz);
-    debug_assert_eq!(theta.len(), nt * nz);
-    let omega = params.omega.unwrap_or_else(|| auto_omega(s));
-    if s.b_scale == 0.0 {
-        p.iter_mut().for_each(|v| *v = 0.0);
-        return Ok(SorInfo { iterations: 0, residual: 0.0, omega });
-    }
+    let omega = match jfo_start(s, p, theta, params) {
+        Ok(omega) => omega,
+        Err(done) => return Ok(done),
+    };
     #[cfg(target_arch = "x86_64")]
     match isa() {
         // SAFETY: the features were detected at run time.
@@ -249,11 +244,9 @@ fn jfo_solve_avx512(s: &Stencil, p: &mut [f64], theta: &mut [f64], omega: f64, p
     jfo_solve_split(s, p, theta, omega, params)
 }
 
-/// The previous scalar JFO loop (natural order, every coefficient recomputed by
-/// `Stencil::jfo_node` at every sweep), kept as the oracle that [`jfo_sor_solve`] is checked
-/// against (identical iterates) and as the bench baseline.
-#[doc(hidden)]
-pub fn jfo_sor_solve_reference(s: &Stencil, p: &mut [f64], theta: &mut [f64], params: &SolverParams) -> Result<SorInfo, FilmError> {
+/// What both JFO SORs start with: the grid checks and ω; `Err`: a film with no right-hand
+/// side, solved by p = 0.
+fn jfo_start(s: &Stencil, p: &mut [f64], theta: &[f64], params: &SolverParams) -> Result<f64, SorInfo> {
     let (nt, nz) = (s.nt, s.nz);
     assert!(nt % 2 == 0 && nt >= 4 && nz >= 3, "red-black SOR needs an even Nθ ≥ 4 and Nz ≥ 3");
     debug_assert_eq!(p.len(), nt * nz);
@@ -261,8 +254,21 @@ pub fn jfo_sor_solve_reference(s: &Stencil, p: &mut [f64], theta: &mut [f64], pa
     let omega = params.omega.unwrap_or_else(|| auto_omega(s));
     if s.b_scale == 0.0 {
         p.iter_mut().for_each(|v| *v = 0.0);
-        return Ok(SorInfo { iterations: 0, residual: 0.0, omega });
+        return Err(SorInfo { iterations: 0, residual: 0.0, omega });
     }
+    Ok(omega)
+}
+
+/// The previous scalar JFO loop (natural order, every coefficient recomputed by
+/// `Stencil::jfo_node` at every sweep), kept as the oracle that [`jfo_sor_solve`] is checked
+/// against (identical iterates) and as the bench baseline.
+#[doc(hidden)]
+pub fn jfo_sor_solve_reference(s: &Stencil, p: &mut [f64], theta: &mut [f64], params: &SolverParams) -> Result<SorInfo, FilmError> {
+    let (nt, nz) = (s.nt, s.nz);
+    let omega = match jfo_start(s, p, theta, params) {
+        Ok(omega) => omega,
+        Err(done) => return Ok(done),
+    };
     let inv_scale = 1.0 / s.b_scale;
     let mut residual = f64::INFINITY;
     for it in 1..=params.max_iterations {

@@ -51,6 +51,7 @@ use jfo::solve_one_jfo;
 pub use jfo::{jfo_sor_solve, jfo_sor_solve_reference};
 
 use super::{ContentStep, Fields, FilmBackend, FilmProblem, JfoSlots, SolverParams};
+use crate::backend::jfo_slot_state;
 use crate::cavitation::Cavitation;
 use crate::film::{FilmResult, integrate};
 use crate::reynolds::{FilmContent, FilmError, Stencil};
@@ -715,17 +716,7 @@ impl FilmBackend for SorBackend {
         self.fields.get(slot).map(|f| f.iter().map(|v| v.max(0.0)).collect())
     }
 
-    fn film_content(&mut self, slot: usize) -> Option<Vec<f64>> {
-        self.jfo_slots.film_content(slot)
-    }
-
-    fn commit_content(&mut self, slot: usize, dt_s: f64) {
-        self.jfo_slots.commit(slot, dt_s);
-    }
-
-    fn retime_content(&mut self, slot: usize, dt_s: f64) {
-        self.jfo_slots.retime(slot, dt_s);
-    }
+    jfo_slot_state!(jfo_slots);
 
     fn release(&mut self, slot: usize) {
         self.fields.take(slot);
