@@ -719,6 +719,16 @@ fn flow_scale(c: &Closure, x: f64, q_film: f64, k_p_ref: f64) -> f64 {
     c.flow(x).0.abs().max(q_film.abs()).max(floor)
 }
 
+/// One unknown's continuity error q(x) − Q at pocket pressure `x` with film flow `q_film`,
+/// m³/s: 0 for an open valve passing forward flow; an open valve with backflow, or a shut
+/// one, must have Q = 0 (its error is the film's flow).
+fn continuity_error(c: &Closure, x: f64, q_film: f64) -> f64 {
+    match *c {
+        Closure::Valve { ps } if x <= ps && q_film >= 0.0 => 0.0,
+        _ => c.flow(x).0 - q_film,
+    }
+}
+
 /// Continuity errors at pocket pressures `x` with film flows `q_film`: the largest relative
 /// error |q − Q|/scale, and the merit Σ ((q − Q)/scale)² of the line search. An open valve
 /// passing forward flow is satisfied; an open valve with backflow, or a shut one, must have
@@ -726,10 +736,7 @@ fn flow_scale(c: &Closure, x: f64, q_film: f64, k_p_ref: f64) -> f64 {
 fn continuity(closures: &[Closure], x: &[f64], q_film: &[f64], scales: &[f64]) -> (f64, f64) {
     let (mut f_rel, mut phi) = (0.0_f64, 0.0);
     for (a, c) in closures.iter().enumerate() {
-        let f = match *c {
-            Closure::Valve { ps } if x[a] <= ps && q_film[a] >= 0.0 => 0.0,
-            _ => c.flow(x[a]).0 - q_film[a],
-        };
+        let f = continuity_error(c, x[a], q_film[a]);
         let e = if f == 0.0 {
             0.0
         } else if scales[a] > 0.0 {
@@ -748,10 +755,10 @@ fn continuity(closures: &[Closure], x: &[f64], q_film: &[f64], scales: &[f64]) -
 /// drives through the film) within `tol_shut`.
 fn shut_within(closures: &[Closure], x: &[f64], q_film: &[f64], scales: &[f64], tol_shut: f64) -> bool {
     closures.iter().enumerate().all(|(a, c)| {
-        let (f, tol) = match *c {
-            Closure::Valve { ps } if x[a] <= ps && q_film[a] >= 0.0 => (0.0, TOL_Q),
-            Closure::Restricted { .. } => (c.flow(x[a]).0 - q_film[a], TOL_Q),
-            _ => (c.flow(x[a]).0 - q_film[a], tol_shut),
+        let f = continuity_error(c, x[a], q_film[a]);
+        let tol = match *c {
+            Closure::Pocket | Closure::Valve { .. } => tol_shut,
+            Closure::Restricted { .. } => TOL_Q,
         };
         f == 0.0 || (scales[a] > 0.0 && f.abs() <= tol * scales[a])
     })
@@ -761,10 +768,7 @@ fn shut_within(closures: &[Closure], x: &[f64], q_film: &[f64], scales: &[f64], 
 /// `noise_p` (Pa) times its hole's conductance `g_hole[unknown[a]]`: the film's flow noise.
 fn within_flow_noise(closures: &[Closure], x: &[f64], q_film: &[f64], unknown: &[usize], g_hole: &[f64], noise_p: f64) -> bool {
     closures.iter().enumerate().all(|(a, c)| {
-        let f = match *c {
-            Closure::Valve { ps } if x[a] <= ps && q_film[a] >= 0.0 => 0.0,
-            _ => c.flow(x[a]).0 - q_film[a],
-        };
+        let f = continuity_error(c, x[a], q_film[a]);
         f.abs() <= noise_p * g_hole.get(unknown[a]).copied().unwrap_or(0.0)
     })
 }
