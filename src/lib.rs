@@ -49,7 +49,7 @@ pub mod study;
 // The application layer: plans, cases, lockstep, sweeps (see ARCHITECTURE.md).
 pub mod run;
 
-pub use backend::{AxialMode, FilmBackend, FilmProblem, SolverKind, SolverParams, make_backend};
+pub use backend::{AxialMode, FilmBackend, FilmProblem, SolverKind, SolverParams, WarmStart, make_backend};
 pub use bearing::{Bearing, JournalState, Orifice};
 pub use cavitation::{Cavitation, ClippedIntegral};
 pub use film::FilmResult;

@@ -221,3 +221,97 @@ fn film_content_must_repeat_for_a_periodic_cycle() {
         other => panic!("a draining content must keep the cycle from being periodic: {other:?}"),
     }
 }
+
+/// `[film.solver_params] warm_start = "extrapolated"` (issue #15): the CPU SOR starts each
+/// solve from the field extrapolated in the journal state through the slot's last three,
+/// not from the last field. On the thesis engine's conventional cycle (3000 rpm, 60×15, the
+/// defaults) it must take fewer sweeps to the same orbit — the fixed point is the same
+/// linear system, so the cycle's figures agree to the corrector's resolution — and the key
+/// parses from a study's `[film.solver_params]`.
+#[test]
+fn extrapolated_warm_start_takes_fewer_sweeps_to_the_same_orbit() {
+    let [(_, b, mech, p, rpm), _] = thesis_machines();
+    let grid = Grid::new(&b, GridSpec { n_theta: 60, n_z: 15 }).unwrap();
+    let opts = FilmOptions::default();
+    let run = |warm_start: WarmStart| {
+        let mut sor = make_backend(SolverKind::Sor, SolverParams { warm_start, ..Default::default() }).unwrap();
+        let mut sweeps = 0usize;
+        let mut film = |_deg: f64, s: &JournalState| {
+            let r = sor.solve_batch(&[FilmProblem { slot: 0, bearing: &b, grid: &grid, options: &opts, state: *s, p_inj_pa: &[] }]).pop().unwrap();
+            if let Ok(f) = &r {
+                sweeps += f.iterations;
+            }
+            r
+        };
+        let r = run_cycle(&mech, &p, rpm, &mut film, &CycleSettings::default(), b.clearance_m).unwrap();
+        (r.h_min().0, r.p_max().0, r.friction_power_avg_w(), r.film_solves, sweeps)
+    };
+    let (prev, extr) = (run(WarmStart::Previous), run(WarmStart::Extrapolated));
+    println!("previous: {prev:?}\nextrapolated: {extr:?}; sweeps per solve {:.1} → {:.1}", prev.4 as f64 / prev.3 as f64, extr.4 as f64 / extr.3 as f64);
+    assert!((extr.4 as f64 / extr.3 as f64) < 0.97 * prev.4 as f64 / prev.3 as f64, "sweeps per solve {prev:?} → {extr:?}");
+    for (what, a, e, tol) in [("h_min", prev.0, extr.0, 2e-4), ("p_max", prev.1, extr.1, 2e-3), ("friction", prev.2, extr.2, 1e-4)] {
+        assert!(((e - a) / a).abs() < tol, "{what}: {a} → {e}");
+    }
+    #[derive(serde::Deserialize, Debug)]
+    struct Key {
+        warm_start: WarmStart,
+    }
+    assert_eq!(toml::from_str::<Key>("warm_start = \"extrapolated\"").unwrap().warm_start, WarmStart::Extrapolated);
+    assert_eq!(toml::from_str::<Key>("warm_start = \"previous\"").unwrap().warm_start, WarmStart::Previous);
+    let e = toml::from_str::<Key>("warm_start = \"linear\"").unwrap_err().to_string();
+    assert!(e.contains("previous") && e.contains("extrapolated"), "{e}");
+    assert_eq!(SolverParams::default().warm_start, WarmStart::Previous);
+}
+
+/// `[integration] start = "quasi_static"` (issue #15): the cycle starts at rest at the
+/// film's static equilibrium under the first load, not near the centre. On the thesis
+/// engine (3000 rpm, 36×9, the defaults) it reaches the same orbit in as many cycles: the
+/// start moves only the transient (the reason `rest` stays the default).
+#[test]
+fn quasi_static_start_reaches_the_same_orbit_from_the_static_equilibrium() {
+    use oilfilm::cycle::{FilmForce, Start};
+    let [(_, b, mech, p, rpm), _] = thesis_machines();
+    let grid = Grid::new(&b, GridSpec { n_theta: 36, n_z: 9 }).unwrap();
+    let opts = FilmOptions::default();
+    /// Records the state of the first accepted solve: the cycle's start.
+    struct First<'a> {
+        sor: Box<dyn FilmBackend>,
+        b: &'a Bearing,
+        grid: &'a Grid,
+        opts: &'a FilmOptions,
+        last: Option<JournalState>,
+        start: Option<JournalState>,
+    }
+    impl FilmForce for First<'_> {
+        fn solve(&mut self, _deg: f64, s: &JournalState) -> Result<FilmResult, FilmError> {
+            self.last = Some(*s);
+            self.sor.solve_batch(&[FilmProblem { slot: 0, bearing: self.b, grid: self.grid, options: self.opts, state: *s, p_inj_pa: &[] }]).pop().unwrap()
+        }
+        fn accept(&mut self) {
+            self.start = self.start.or(self.last);
+        }
+    }
+    let run = |start: Start| {
+        let mut f = First { sor: make_backend(SolverKind::Sor, SolverParams::default()).unwrap(), b: &b, grid: &grid, opts: &opts, last: None, start: None };
+        let r = run_cycle(&mech, &p, rpm, &mut f, &CycleSettings { start, steps_per_cycle: 720, ..Default::default() }, b.clearance_m).unwrap();
+        (r, f.start.unwrap())
+    };
+    let ((rest, s0), (qs, s1)) = (run(Start::Rest), run(Start::QuasiStatic));
+    let eps = |s: &JournalState| s.x_m.hypot(s.y_m) / b.clearance_m;
+    println!(
+        "rest: start ε {:.4}, {} cycles, {} solves; quasi-static: start ε {:.4} at {:.1}°, {} cycles, {} solves",
+        eps(&s0),
+        rest.cycles,
+        rest.film_solves,
+        eps(&s1),
+        s1.y_m.atan2(s1.x_m).to_degrees(),
+        qs.cycles,
+        qs.film_solves
+    );
+    assert!((eps(&s0) - 1e-3).abs() < 1e-12 && s0.vx_m_s == 0.0);
+    assert!(eps(&s1) > 0.05 && eps(&s1) < 0.95 && s1.vx_m_s == 0.0 && s1.vy_m_s == 0.0, "{s1:?}");
+    assert_eq!(qs.cycles, rest.cycles);
+    for (what, a, e) in [("h_min", rest.h_min().0, qs.h_min().0), ("p_max", rest.p_max().0, qs.p_max().0), ("friction", rest.friction_power_avg_w(), qs.friction_power_avg_w())] {
+        assert!(((e - a) / a).abs() < 2e-3, "{what}: {a} → {e}");
+    }
+}

@@ -252,6 +252,7 @@ injector = { model = "piezo" }
     let injector = |steps: usize, integ: &str| engine_40x9("acc_injector", steps, integ, injector_cases);
     // The former default: fixed steps and a fresh Jacobian.
     let former = "jacobian = \"fresh\"\nsteps = \"fixed\"";
+    let mut injector_runs = None;
     for (name, study) in [("engine", &engine as &dyn Fn(usize, &str) -> String), ("compressor", &compressor), ("injector", &injector)] {
         let (reference, _) = run(&study(2880, former), &format!("{name}-ref"));
         let (fresh, _) = run(&study(720, former), &format!("{name}-fresh"));
@@ -289,7 +290,28 @@ injector = { model = "piezo" }
         println!("{name}: film solves per cycle, summed over candidates: fresh {pf:.0}, broyden {pb:.0} (×{:.2}), adaptive {pa:.0} (×{:.2})", pf / pb, pf / pa);
         assert!(pb < 0.8 * pf, "{name}: broyden {pb} vs fresh {pf} solves per cycle");
         assert!(pa < 0.5 * pf, "{name}: adaptive {pa} vs fresh {pf} solves per cycle");
+        if name == "injector" {
+            injector_runs = Some((reference, pa));
+        }
     }
+    // `[hybrid] injector_conductance_refresh_deg = 5` at the defaults: b kept over 5° buckets
+    // holds the same 0.5 % against the reference, in as many cycles, with fewer solves.
+    let (reference, pa) = injector_runs.expect("the injector ran");
+    let kept = engine_40x9("acc_injector", 720, "", &format!("{injector_cases}injector_conductance_refresh_deg = 5\n"));
+    let (kept, _) = run(&kept, "injector-kept-b");
+    for c in ["h_min_um", "p_max_mpa", "friction_power_w", "injection_flow_lpm"] {
+        for (i, (r, b)) in col(&reference, c).iter().zip(col(&kept, c)).enumerate() {
+            println!("injector {i} {c}: reference {r:.4}, b kept over 5° {b:.4} ({:+.3} %)", 100.0 * (b / r - 1.0));
+            assert!((b / r - 1.0).abs() < 5e-3, "injector candidate {i} {c}: b kept {b} vs reference {r}");
+        }
+    }
+    let pk = {
+        let s = kept.column("film_solves").unwrap().cast(&DataType::Float64).unwrap();
+        let c = kept.column("cycles").unwrap().cast(&DataType::Float64).unwrap();
+        s.f64().unwrap().into_no_null_iter().zip(c.f64().unwrap().into_no_null_iter()).map(|(s, c)| s / c).sum::<f64>()
+    };
+    println!("injector: film solves per cycle with b kept over 5°: {pk:.0} against {pa:.0}");
+    assert!(pk < 0.95 * pa, "b kept over 5°: {pk} vs {pa} solves per cycle");
 }
 
 /// The bundled engine study's g R4 8 MPa candidate on `head` (the study's text before

@@ -142,6 +142,32 @@ fn hybrid_validation_names_the_field() {
     assert!(e.contains("hybrid.land_ratio = 0.7 is out of range: 0 < land_ratio < 0.5"), "{e}");
 }
 
+/// The issue-#15 options' study keys: `[integration] start`, `[film.solver_params]
+/// warm_start` and `[hybrid] injector_conductance_refresh_deg` parse from the bundled
+/// studies, and bad values are refused naming the field, the value and the allowed range.
+#[test]
+fn cycle_cost_options_parse_and_are_validated() {
+    use oilfilm::study::Study;
+    let bundled = |n: &str| std::fs::read_to_string(format!("{}/studies/{n}.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let (rules, injector, flex) = (bundled("ice_hybrid_rules"), bundled("ice_injector"), bundled("hrc_flexible"));
+    let s = Study::from_str_named(&rules.replace("[integration]", "[integration]\nstart = \"quasi_static\""), "a.toml").unwrap();
+    assert_eq!(s.integration.start, oilfilm::cycle::Start::QuasiStatic);
+    assert_eq!(Study::from_str_named(&rules, "a.toml").unwrap().integration.start, oilfilm::cycle::Start::Rest);
+    let e = Study::from_str_named(&rules.replace("[integration]", "[integration]\nstart = \"orbit\""), "a.toml").unwrap_err().to_string();
+    assert!(e.contains("orbit") && e.contains("rest") && e.contains("quasi_static"), "{e}");
+    let e = Study::from_str_named(&flex.replace("[integration]", "[integration]\nstart = \"quasi_static\""), "f.toml").unwrap_err().to_string();
+    assert!(e.contains("integration.start") && e.contains("[rotor]"), "{e}");
+    let s = Study::from_str_named(&format!("{rules}\n[film.solver_params]\nwarm_start = \"extrapolated\"\n"), "a.toml").unwrap();
+    assert_eq!(s.film.solver_params.warm_start, oilfilm::WarmStart::Extrapolated);
+    let with = |x: &str| injector.replace("injector = { model = \"piezo\" }", &format!("injector = {{ model = \"piezo\" }}\ninjector_conductance_refresh_deg = {x}"));
+    assert!(with("5").contains("injector_conductance_refresh_deg = 5"), "bundled ice_injector changed: update this test");
+    assert_eq!(Study::from_str_named(&with("5"), "i.toml").unwrap().hybrid.unwrap().injector_conductance_refresh_deg, 5.0);
+    let e = Study::from_str_named(&with("120"), "i.toml").unwrap_err().to_string();
+    assert!(e.contains("hybrid.injector_conductance_refresh_deg = 120") && e.contains("0 ≤ injector_conductance_refresh_deg ≤ 90"), "{e}");
+    let e = Study::from_str_named(&rules.replace("[hybrid]", "[hybrid]\ninjector_conductance_refresh_deg = 5"), "a.toml").unwrap_err().to_string();
+    assert!(e.contains("hybrid.injector_conductance_refresh_deg = 5") && e.contains("without an injector"), "{e}");
+}
+
 /// The compressor's crank follows its motor curve (Fig. 6.3): the speed varies over the
 /// cycle, settles periodically near the 2980 rpm operating point.
 #[test]

@@ -65,6 +65,13 @@ pub struct SolverParams {
     /// Left out of the serialised parameters at its default.
     #[serde(default, skip_serializing_if = "AxialMode::is_auto")]
     pub axial_correction: AxialMode,
+    /// Where a CPU SOR solve of a slot starts: `previous` (the default: the slot's last
+    /// converged field) or `extrapolated` (the first-order extrapolation in the journal state
+    /// through the slot's last [`WARM_START_FIELDS`] fields, see [`WarmStart`]).
+    /// `[film.solver_params] warm_start = "previous" | "extrapolated"`. Left out of the
+    /// serialised parameters at its default.
+    #[serde(default, skip_serializing_if = "WarmStart::is_previous")]
+    pub warm_start: WarmStart,
     /// Floating-point precision of the GPU kernels (ignored by the CPU backends, which are
     /// f64). Not read from `[film.solver_params]`: the study's `[film] precision` key and
     /// `--precision` set it (see `crate::study::FilmSection::set_precision`).
@@ -171,6 +178,45 @@ impl AxialMode {
     }
 }
 
+/// Converged fields a slot keeps for [`WarmStart::Extrapolated`]: 3, the measured best
+/// (issue #15, `ice_chl`: 2 fields −3 % sweeps, 3 fields −8.5 %, 4 fields −9 %).
+pub const WARM_START_FIELDS: usize = 3;
+
+/// The start of an iterative (CPU SOR) film solve of a slot (`SolverParams::warm_start`).
+///
+/// `extrapolated`: the slot keeps its last [`WARM_START_FIELDS`] converged fields with their
+/// journal states s = (x, y, 2ẋ/Ω, 2ẏ/Ω) (all in metres: the squeeze velocity enters the film
+/// as 2ẋ/Ω beside the position, Eq. 4.1); a solve at state s starts from
+/// p₀ + Σₖ cₖ (pₖ − p₀), p₀ the newest field and c the least-squares
+/// solution of Σₖ cₖ (sₖ − s₀) ≈ s − s₀ — the first-order Taylor step of the field in the
+/// state, the same as the linear extrapolation over the last two solves when only two are
+/// kept. Only fields at the same speed and orifice pressures take part (a rule's pressure
+/// step or a speed change starts from the newest field, as `previous`); a coefficient
+/// beyond ±4 (states nearly collinear) falls back to `previous`. The fixed point is the
+/// same linear system, so only the sweeps change, and results move within the solver's
+/// tolerance. Default `previous`: measured (issue #15, README "Cycle cost"),
+/// `extrapolated` takes 7 % fewer sweeps per solve on the thesis engine's conventional
+/// cycle and 8.5 % fewer core-seconds on the bundled engine study's 127 hybrid candidates
+/// that reach their orbit either way, but the noise-level change of its film solves turns
+/// that study's `f R4 12 MPa` (an orbit sliding on the R4 window's edge) from ok into
+/// "not settling": one failure more, which the issue's "no new failures" rules out.
+/// Ignored by `lu` (direct), the GPU kernels and JFO solves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum WarmStart {
+    /// The slot's last converged field.
+    #[default]
+    Previous,
+    /// Extrapolated in the journal state through the slot's last fields.
+    Extrapolated,
+}
+
+impl WarmStart {
+    fn is_previous(&self) -> bool {
+        *self == WarmStart::Previous
+    }
+}
+
 impl From<bool> for AxialMode {
     fn from(on: bool) -> Self {
         if on { AxialMode::Always } else { AxialMode::Never }
@@ -218,7 +264,7 @@ fn default_max_iter() -> usize {
 
 impl Default for SolverParams {
     fn default() -> Self {
-        SolverParams { tolerance: default_tol(), max_iterations: default_max_iter(), omega: None, axial_correction: AxialMode::Auto, precision: Precision::Auto }
+        SolverParams { tolerance: default_tol(), max_iterations: default_max_iter(), omega: None, axial_correction: AxialMode::Auto, warm_start: WarmStart::Previous, precision: Precision::Auto }
     }
 }
 

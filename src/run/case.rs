@@ -268,12 +268,14 @@ impl RuleSampler<'_> {
 /// (adaptive steps, `step_splits`) re-advances the injectors from it over the new step: an
 /// injector runs the cycle's adaptive steps like any candidate (issue #15).
 ///
-/// Reusing b over several steps was tried and dropped (issue #15): b moves a median 6 %
-/// between consecutive steps on the a-R1 piezo candidate, and a reuse judged by the flow
-/// error Δb·ΔP it causes (b's drift rate times the last step's ΔP) saved 14 % of the film
-/// solves there but kept the f-R1 orbit (40×9, fixed steps) from repeating in 30 cycles —
-/// even at a 10⁻⁸ tolerance, since the last step's ΔP misses the first step of a transient
-/// and a discrete reuse decision that flips between cycles moves P_inj.
+/// b is measured at every step by default. `[hybrid] injector_conductance_refresh_deg = x`
+/// keeps each row's b over the steps ending in the same x° bucket of the cycle (issue #15):
+/// b moves a median 6 % between consecutive steps on the a-R1 piezo candidate, so a kept b
+/// is a slightly different coupling, but one whose reuse decisions are fixed in crank angle.
+/// An earlier reuse, judged by the flow error Δb·ΔP it causes (b's drift rate times the last
+/// step's ΔP), saved 14 % of the film solves there but kept the f-R1 orbit (40×9, fixed
+/// steps) from repeating in 30 cycles even at a 10⁻⁸ tolerance: the last step's ΔP misses
+/// the first step of a transient, and a reuse decision that flips between cycles moves P_inj.
 struct InjectorCoupling<'a> {
     rows: &'a [(f64, InjectionRule)],
     injectors: Vec<Box<dyn Injector + Send>>,
@@ -285,8 +287,13 @@ struct InjectorCoupling<'a> {
     step_deg: f64,
     /// Mechanism angle of the step the injectors were last advanced for.
     last_step: Option<f64>,
-    /// The last accepted step end: its angle, the injectors and P_inj there.
-    base: Option<(f64, Vec<Box<dyn Injector + Send>>, Vec<f64>)>,
+    /// The last accepted step end: its angle, the injectors, P_inj and the kept b there.
+    base: Option<(f64, Vec<Box<dyn Injector + Send>>, Vec<f64>, Vec<Option<(i64, f64)>>)>,
+    /// `[hybrid] injector_conductance_refresh_deg`: the crank-angle bucket over which a
+    /// row's b is kept, deg (0: measured every step).
+    refresh_deg: f64,
+    /// Per row: the bucket b was last measured in and b, m³/(s·Pa).
+    kept_b: Vec<Option<(i64, f64)>>,
     /// Injection pressure of each row, Pa.
     p_inj: Vec<f64>,
     /// Film solves spent on the linearisation.
@@ -309,7 +316,7 @@ impl InjectorCoupling<'_> {
     /// `accepted`: the cycle accepted the previous call's state (the step last advanced).
     fn pressures(&mut self, deg: f64, s: &JournalState, accepted: bool, probe: &mut dyn FnMut(&[f64]) -> Result<FilmResult, FilmError>) -> Result<Vec<f64>, FilmError> {
         if accepted && let Some(done) = self.last_step {
-            self.base = Some((done, self.injectors.iter().map(|i| i.boxed_clone()).collect(), self.p_inj.clone()));
+            self.base = Some((done, self.injectors.iter().map(|i| i.boxed_clone()).collect(), self.p_inj.clone(), self.kept_b.clone()));
             // A step end below the last one starts a new cycle: keep only the last end,
             // one cycle down, as the left end of the new cycle's first step.
             if self.trace.last().is_some_and(|(d, _)| done <= *d) {
@@ -320,10 +327,11 @@ impl InjectorCoupling<'_> {
             self.trace.push((done, std::mem::take(&mut self.pending)));
         } else if self.last_step == Some(deg) {
             return Ok(self.p_inj.clone());
-        } else if let Some((_, inj, p)) = &self.base {
+        } else if let Some((_, inj, p, kept)) = &self.base {
             // A rejected or split step retried at another angle: from the accepted state.
             self.injectors = inj.iter().map(|i| i.boxed_clone()).collect();
             self.p_inj.clone_from(p);
+            self.kept_b.clone_from(kept);
         }
         let (cycle_deg, omega, off) = (self.cycle_deg, self.omega, self.offset_deg);
         // Step length in crank angle, from the accepted state; the angle restarts each cycle.
@@ -335,14 +343,25 @@ impl InjectorCoupling<'_> {
         let base = probe(&self.p_inj)?;
         self.probes += 1;
         let mut sig = vec![];
+        // The step end's bucket of the cycle for a kept b.
+        let bucket = (self.refresh_deg > 0.0).then(|| (deg.rem_euclid(cycle_deg) / self.refresh_deg).floor() as i64);
         for i in 0..self.injectors.len() {
             let q0 = row_flow(&base, i);
-            // δ: 0.1 % of the pressure (≥ 10 kPa) — well inside the film's linear range.
-            let d = (1e-3 * self.p_inj[i].abs()).max(1e4);
-            let mut pp = self.p_inj.clone();
-            pp[i] += d;
-            let b = (row_flow(&probe(&pp)?, i) - q0) / d;
-            self.probes += 1;
+            let kept = self.kept_b[i].filter(|(k, _)| Some(*k) == bucket).map(|(_, b)| b);
+            let b = match kept {
+                Some(b) => b,
+                None => {
+                    // δ: 0.1 % of the pressure (≥ 10 kPa) — well inside the film's linear range.
+                    let d = (1e-3 * self.p_inj[i].abs()).max(1e4);
+                    let mut pp = self.p_inj.clone();
+                    pp[i] += d;
+                    let b = (row_flow(&probe(&pp)?, i) - q0) / d;
+                    self.probes += 1;
+                    // Only a film response is kept; without one the next step measures again.
+                    self.kept_b[i] = bucket.filter(|_| b.is_finite() && b > 0.0).map(|k| (k, b));
+                    b
+                }
+            };
             let (g, p_eff) = if b.is_finite() && b > 0.0 {
                 (b, self.p_inj[i] - q0 / b)
             } else {
@@ -509,6 +528,8 @@ fn run_case_ii(study: &Study, case: &Case, film_handle: Option<&mut dyn CaseFilm
         step_deg,
         last_step: None,
         base: None,
+        refresh_deg: study.hybrid.as_ref().map_or(0.0, |h| h.injector_conductance_refresh_deg),
+        kept_b: vec![None; rows.len()],
         p_inj: vec![0.0; rows.len()],
         probes: 0,
         pending: vec![],

@@ -81,6 +81,17 @@ pub struct HybridSection {
     /// pressure is applied directly. `{ model = "piezo" }`, `"piezo_simple"`, `"mechanical"`…
     #[serde(default)]
     pub injector: Option<crate::injector::InjectorSpec>,
+    /// With an `injector`: crank angle, degrees, over which a row's film-and-orifice
+    /// conductance b = ∂Q/∂P_inj is kept. 0 (the default) measures it at every step, one
+    /// probe film solve per row; x > 0 measures it at the first step ending in each x°
+    /// bucket of the cycle (bucket ⌊θ mod cycle / x⌋) and reuses it for the bucket's other
+    /// steps (issue #15). The film's flow at the step (the other probe) is solved every step,
+    /// so only the slope of the injector's linearised outflow law is held. Buckets are fixed
+    /// in crank angle, so the decision repeats cycle after cycle and cannot keep an orbit
+    /// from repeating (an earlier reuse judged by b's drift did). See the README ("Cycle
+    /// cost") for what it saves and moves; 0 ≤ x ≤ 90.
+    #[serde(default)]
+    pub injector_conductance_refresh_deg: f64,
     /// Run each design both with prescribed pressures and with the injector (the
     /// thesis's Fig. 6.34–6.35 comparison). Default false: injector only.
     #[serde(default)]

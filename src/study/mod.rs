@@ -430,6 +430,9 @@ impl Study {
         if i.integrator == crate::cycle::Integrator::Bdf2 && self.rotor.is_some() {
             return Err(range("integration.integrator", "\"bdf2\"".into(), "\"auto\" or \"trapezoidal\" with [rotor] (case III's cycle integrates by HHT-α, whose dissipation is [rotor] hht_alpha)"));
         }
+        if i.start == crate::cycle::Start::QuasiStatic && self.rotor.is_some() {
+            return Err(range("integration.start", "\"quasi_static\"".into(), "\"rest\" with [rotor] (case III's cycle starts its bearings at rest)"));
+        }
         if self.output.timeseries_top_k == Some(0) {
             return Err(range("output.timeseries_top_k", "0".into(), "timeseries_top_k ≥ 1 (omit it to keep every candidate's timeseries)"));
         }
@@ -495,6 +498,13 @@ impl Study {
                     "true".into(),
                     "false with cavitation = \"jfo\" on a periodic film (boundary = \"periodic\", the [hybrid] default), whose conventional bearing has no oil feed and runs dry; or set [film] boundary = \"max_gap\": a supply line at the largest gap (at supply_pressure_pa) then feeds every candidate",
                 ));
+            }
+            let r = h.injector_conductance_refresh_deg;
+            if !(0.0..=90.0).contains(&r) {
+                return Err(range("hybrid.injector_conductance_refresh_deg", r.to_string(), "0 ≤ injector_conductance_refresh_deg ≤ 90 (degrees of crank angle; 0: every step)"));
+            }
+            if r > 0.0 && h.injector.is_none() {
+                return Err(range("hybrid.injector_conductance_refresh_deg", r.to_string(), "0 without an injector (it holds the injector's film conductance; add [hybrid] injector)"));
             }
             if !(h.land_ratio > 0.0 && h.land_ratio < 0.5) {
                 return Err(range("hybrid.land_ratio", h.land_ratio.to_string(), "0 < land_ratio < 0.5"));

@@ -51,7 +51,7 @@ use axial::AxialCorrection;
 use jfo::solve_one_jfo;
 pub use jfo::{jfo_sor_solve, jfo_sor_solve_reference};
 
-use super::{ContentStep, Fields, FilmBackend, FilmProblem, JfoSlots, SolverParams};
+use super::{ContentStep, Fields, FilmBackend, FilmProblem, JfoSlots, SolverParams, WARM_START_FIELDS, WarmStart};
 use crate::backend::jfo_slot_state;
 use crate::cavitation::Cavitation;
 use crate::film::{FilmResult, integrate};
@@ -655,10 +655,94 @@ pub fn solve_one(pb: &FilmProblem<'_>, warm: Option<Vec<f64>>, params: &SolverPa
     }
 }
 
+/// A converged field of a slot with what it was solved for (`WarmStart::Extrapolated`).
+#[derive(Debug, Clone)]
+struct PastField {
+    /// Journal state (x, y, 2ẋ/Ω, 2ẏ/Ω), m.
+    state: [f64; 4],
+    omega_rad_s: f64,
+    p_inj_pa: Vec<f64>,
+    p: Vec<f64>,
+}
+
+impl PastField {
+    fn key(pb: &FilmProblem<'_>) -> [f64; 4] {
+        let (s, w) = (&pb.state, pb.state.omega_rad_s);
+        let v = if w != 0.0 { 2.0 / w } else { 0.0 };
+        [s.x_m, s.y_m, v * s.vx_m_s, v * s.vy_m_s]
+    }
+}
+
+/// The start extrapolated in the journal state through `past` (oldest first) for `pb`
+/// (see [`WarmStart`]); `None` where fewer than two fields match its speed and orifice
+/// pressures or the least-squares step is ill-posed.
+fn extrapolated_start(past: &[PastField], pb: &FilmProblem<'_>) -> Option<Vec<f64>> {
+    let same = |f: &PastField| {
+        f.omega_rad_s.to_bits() == pb.state.omega_rad_s.to_bits() && f.p_inj_pa.len() == pb.p_inj_pa.len() && f.p_inj_pa.iter().zip(pb.p_inj_pa).all(|(a, b)| a.to_bits() == b.to_bits())
+    };
+    let (newest, older) = past.split_last()?;
+    if !same(newest) || newest.p.len() != pb.grid.len() {
+        return None;
+    }
+    // Newest first, the contiguous run of matching fields.
+    let others: Vec<&PastField> = older.iter().rev().take_while(|f| same(f) && f.p.len() == newest.p.len()).collect();
+    if others.is_empty() {
+        return None;
+    }
+    let s0 = newest.state;
+    let target: Vec<f64> = PastField::key(pb).iter().zip(&s0).map(|(a, b)| a - b).collect();
+    let d: Vec<[f64; 4]> = others.iter().map(|f| std::array::from_fn(|i| f.state[i] - s0[i])).collect();
+    // Least squares by the normal equations G c = D·(s − s₀), G = D Dᵀ (m ≤ 2 unknowns in four
+    // dimensions), regularised relative to its trace so nearly collinear states stay solvable.
+    let m = d.len();
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let mut g = vec![vec![0.0; m]; m];
+    let mut r = vec![0.0; m];
+    for i in 0..m {
+        for j in 0..m {
+            g[i][j] = dot(&d[i], &d[j]);
+        }
+        r[i] = dot(&d[i], &target);
+    }
+    let tr: f64 = (0..m).map(|i| g[i][i]).sum();
+    if !(tr > 0.0) {
+        return None;
+    }
+    for (i, row) in g.iter_mut().enumerate() {
+        row[i] += 1e-10 * tr;
+    }
+    let c = solve_small(g, r)?;
+    if c.iter().any(|v| !v.is_finite() || v.abs() > 4.0) {
+        return None;
+    }
+    let mut p = newest.p.clone();
+    for (f, ck) in others.iter().zip(&c) {
+        for (x, (a, b)) in p.iter_mut().zip(f.p.iter().zip(&newest.p)) {
+            *x += ck * (a - b);
+        }
+    }
+    Some(p)
+}
+
+/// The normal equations of one or two unknowns (`WARM_START_FIELDS` ≤ 3), by Cramer's rule.
+fn solve_small(a: Vec<Vec<f64>>, b: Vec<f64>) -> Option<Vec<f64>> {
+    const _: () = assert!(WARM_START_FIELDS <= 3, "solve_small takes at most two unknowns");
+    match b.len() {
+        1 => Some(vec![b[0] / a[0][0]]),
+        2 => {
+            let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+            (det != 0.0).then(|| vec![(b[0] * a[1][1] - a[0][1] * b[1]) / det, (a[0][0] * b[1] - a[1][0] * b[0]) / det])
+        }
+        _ => None,
+    }
+}
+
 /// CPU red-black SOR backend.
 pub struct SorBackend {
     params: SolverParams,
     fields: Fields,
+    /// `WarmStart::Extrapolated`: each slot's last converged fields, oldest first.
+    past: Fields<Vec<PastField>>,
     /// JFO θ (the state a JFO candidate carries between solves), content and time step per slot.
     jfo_slots: JfoSlots,
 }
@@ -666,7 +750,7 @@ pub struct SorBackend {
 impl SorBackend {
     /// A backend with no stored fields, solving with `params`.
     pub fn new(params: SolverParams) -> Self {
-        SorBackend { params, fields: Fields::default(), jfo_slots: JfoSlots::default() }
+        SorBackend { params, fields: Fields::default(), past: Fields::default(), jfo_slots: JfoSlots::default() }
     }
 }
 
@@ -677,7 +761,18 @@ impl FilmBackend for SorBackend {
 
     fn solve_batch(&mut self, batch: &[FilmProblem<'_>]) -> Vec<Result<FilmResult, FilmError>> {
         type Warm = (Option<Vec<f64>>, Option<Vec<f64>>, Option<ContentStep>);
-        let warm: Vec<Warm> = batch.iter().map(|pb| (self.fields.take(pb.slot), self.jfo_slots.contents.take(pb.slot), self.jfo_slots.steps.get(pb.slot).cloned())).collect();
+        let extrapolate = self.params.warm_start == WarmStart::Extrapolated;
+        let warm: Vec<Warm> = batch
+            .iter()
+            .map(|pb| {
+                let last = self.fields.take(pb.slot);
+                let start = match self.past.get(pb.slot) {
+                    Some(past) if extrapolate && pb.options.cavitation != Cavitation::Jfo => extrapolated_start(past, pb).or(last),
+                    _ => last,
+                };
+                (start, self.jfo_slots.contents.take(pb.slot), self.jfo_slots.steps.get(pb.slot).cloned())
+            })
+            .collect();
         let params = self.params;
         type Out = (Result<FilmResult, FilmError>, Option<Vec<f64>>, Option<Vec<f64>>, Option<FilmContent>);
         let out: Vec<Out> = batch
@@ -696,6 +791,22 @@ impl FilmBackend for SorBackend {
             .collect();
         let mut results = Vec::with_capacity(out.len());
         for (pb, (r, f, t, m)) in batch.iter().zip(out) {
+            if extrapolate && pb.options.cavitation != Cavitation::Jfo {
+                match &f {
+                    Some(f) => {
+                        let mut past = self.past.take(pb.slot).unwrap_or_default();
+                        if past.len() == WARM_START_FIELDS {
+                            past.remove(0);
+                        }
+                        past.push(PastField { state: PastField::key(pb), omega_rad_s: pb.state.omega_rad_s, p_inj_pa: pb.p_inj_pa.to_vec(), p: f.clone() });
+                        self.past.put(pb.slot, past);
+                    }
+                    // A failed solve leaves no warm start behind, nor an extrapolation.
+                    None => {
+                        self.past.take(pb.slot);
+                    }
+                }
+            }
             if let Some(f) = f {
                 self.fields.put(pb.slot, f);
             }
@@ -721,6 +832,7 @@ impl FilmBackend for SorBackend {
 
     fn release(&mut self, slot: usize) {
         self.fields.take(slot);
+        self.past.take(slot);
         self.jfo_slots.clear(slot);
     }
 }
