@@ -3,7 +3,9 @@
 //! Broyden Jacobian, adaptive steps, issue #15), in the same run (`cargo bench --bench
 //! cycle -- newton` skips Heun), each adaptive and fixed also with the SOR's axial-mode
 //! correction (`_axial`; the default on this plain film since session 14, the others run
-//! without it, as at the issue's filing); and a hybrid R1 candidate through the run layer, fixed
+//! without it, as at the issue's filing); `newton_720_defaults`, the defaults (since session
+//! 15 with the end-state periodicity test; the others judge periodicity by a repeated
+//! cycle, `periodic_test = "cycles"`, as at the issue's filing); and a hybrid R1 candidate through the run layer, fixed
 //! and adaptive, also with the coupled piezo injector (`-- r1`). Figures go to the README.
 mod common;
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -33,6 +35,8 @@ fn engine(c: &mut Criterion) {
         ("newton_720_adaptive", adaptive, AxialMode::Never),
         ("newton_720_axial", fixed, AxialMode::Auto),
         ("newton_720_adaptive_axial", adaptive, AxialMode::Auto),
+        // The defaults since session 15: the end-state periodicity test too.
+        ("newton_720_defaults", CycleSettings { steps_per_cycle: 720, ..Default::default() }, AxialMode::Auto),
         ("heun_48000", CycleSettings { scheme: Scheme::Heun, steps_per_cycle: 48_000, ..Default::default() }, AxialMode::Never),
     ] {
         let mut solves = (0, 0);
@@ -67,10 +71,11 @@ fn hybrid_r1(c: &mut Criterion) {
     g.sample_size(10).measurement_time(Duration::from_secs(20)).warm_up_time(Duration::from_millis(1));
     // The last field: the coupled piezo injector on the same candidate (`[hybrid] injector`).
     for (name, extra, solver, piezo) in [
-        ("fixed_720", "steps = \"fixed\"\njacobian = \"fresh\"\n", "", false),
+        ("fixed_720", "steps = \"fixed\"\njacobian = \"fresh\"\nperiodic_test = \"cycles\"\n", "", false),
+        ("adaptive_720_cycles", "steps = \"adaptive\"\njacobian = \"broyden\"\nperiodic_test = \"cycles\"\n", "", false),
         ("adaptive_720", "steps = \"adaptive\"\njacobian = \"broyden\"\n", "", false),
         ("adaptive_720_axial", "steps = \"adaptive\"\njacobian = \"broyden\"\n", "[film.solver_params]\naxial_correction = true\n", false),
-        ("piezo_fixed_720", "steps = \"fixed\"\njacobian = \"fresh\"\n", "", true),
+        ("piezo_fixed_720", "steps = \"fixed\"\njacobian = \"fresh\"\nperiodic_test = \"cycles\"\n", "", true),
         ("piezo_fixed_720_broyden", "steps = \"fixed\"\njacobian = \"broyden\"\n", "", true),
         ("piezo_adaptive_720", "steps = \"adaptive\"\njacobian = \"broyden\"\n", "", true),
     ] {

@@ -547,6 +547,14 @@ impl InjectionRule {
         !matches!(self.resolve(), Ok(InjectionRule::Table { .. }) | Err(_))
     }
 
+    /// Whether the rule switches on the journal's own state (attitude windows, `R4`): its
+    /// pressure jumps where the orbit crosses the window's edge, so a small change of the
+    /// orbit can move a switch and change the next cycle by much more
+    /// (`crate::cycle::CycleSettings::state_switching`).
+    pub fn switches_on_journal(&self) -> bool {
+        matches!(self.resolve(), Ok(InjectionRule::AttitudeWindow { .. }))
+    }
+
     /// Difference between the rule's two levels [Pa]: `P_high − P_low` of a window, the
     /// pressure of `constant`; ∞ for `none` and tables (no level to switch between).
     pub fn level_step_pa(&self) -> f64 {

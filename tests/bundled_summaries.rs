@@ -54,6 +54,17 @@
 //! baseline moves (≤ 5.1e-7 h_min, 3.7e-5 p_max, `hrc_hybrid`), and with it the other
 //! candidates' power-relative columns.
 //!
+//! Re-pinned a seventh time on purpose (session 15, issue #15: `[integration] periodic_test =
+//! "end_state"` became the default: a run also ends when a cycle's end position repeats its
+//! start closely enough that the next cycle would repeat it, one cycle earlier, so the
+//! reported orbit is the cycle before the one reported so far). Every study has candidates
+//! it ends earlier (injector and JFO candidates, and R4's attitude windows from rest, keep
+//! the repeated-cycle test), so every hash moved. Reduced as here, against the previous
+//! pins: every status and every top 10 is the same; the ok candidates move by ≤ 1.44e-3
+//! (h_min, `ice_hybrid_rules`), 1.31e-3 (p_max; `hrc_flexible` 1.0e-3), 1.74e-4 (friction)
+//! and 4.23e-4 (injected flow), within `periodic_tol`'s 10⁻³ c of orbit; film solves fall
+//! 20 % on `ice_hybrid_rules` (335 131 → 266 293) and 14 % on the design-space shard.
+//!
 //! The hash covers every summary column but `wall_s`, rows by `candidate_id`, columns by
 //! name, floats by their bits (NaN as `nan`). It is exact on one machine class: the solvers
 //! are deterministic, but a CPU with other SIMD paths in a dependency could move the last

@@ -315,3 +315,28 @@ fn quasi_static_start_reaches_the_same_orbit_from_the_static_equilibrium() {
         assert!(((e - a) / a).abs() < 2e-3, "{what}: {a} → {e}");
     }
 }
+
+/// `[integration] periodic_test = "end_state"` (the default since session 15, issue #15)
+/// ends a run one cycle earlier than `"cycles"` — when the cycle's end position repeats its
+/// start closely enough that the next cycle would repeat it — and the orbit it reports must
+/// be the one `"cycles"` would have compared next: both runs are the same trajectory up to
+/// the end-state verdict, so the cycle after it, which `"cycles"` computes, must repeat the
+/// reported orbit within `periodic_tol` at every output step. Thesis engine and compressor,
+/// 30×9, 720 steps.
+#[test]
+fn end_state_periodicity_reports_the_orbit_the_next_cycle_repeats() {
+    use oilfilm::cycle::PeriodicTest;
+    for (name, b, mech, p, rpm) in thesis_machines() {
+        let run = |periodic_test: PeriodicTest| finite_cycle(&b, &mech, &p, rpm, CycleSettings { steps_per_cycle: 720, periodic_test, ..Default::default() });
+        let (es, cy) = (run(PeriodicTest::EndState), run(PeriodicTest::Cycles));
+        let c = b.clearance_m;
+        let change = es.samples.iter().zip(&cy.samples).map(|(a, z)| (a.x_m - z.x_m).hypot(a.y_m - z.y_m) / c).fold(0.0, f64::max);
+        println!("{name}: end_state {} cycles, {} solves; cycles {} cycles, {} solves; next cycle's change {change:.2e} c", es.cycles, es.film_solves, cy.cycles, cy.film_solves);
+        assert_eq!(es.cycles + 1, cy.cycles, "{name}: one cycle fewer");
+        assert!(es.film_solves < cy.film_solves, "{name}");
+        assert!(change < CycleSettings::default().periodic_tol, "{name}: the next cycle changes the orbit by {change:.2e} c");
+        for (what, a, z) in [("h_min", es.h_min().0, cy.h_min().0), ("p_max", es.p_max().0, cy.p_max().0), ("friction", es.friction_power_avg_w(), cy.friction_power_avg_w())] {
+            assert!(((a - z) / z).abs() < 5e-3, "{name} {what}: {a} against {z}");
+        }
+    }
+}

@@ -409,11 +409,13 @@ fn cases_hash(s: &Study) -> (usize, String) {
         // `axial_correction` at its default (#15; `Auto` since session 14, `false` before), and the run layer's `jump_min_pa` at its
         // default (#15). Since #15 made `broyden` and `adaptive` the defaults, it is those
         // defaults that are left out: the designs, ids and studies are the same.
-        // And `integrator: Auto` (session 13) likewise, and session 15's opt-in `start`,
-        // `warm_start` and `injector_conductance_refresh_deg` at their defaults.
+        // And `integrator: Auto` (session 13) likewise, and session 15's `start`,
+        // `periodic_test`, `warm_start`, `injector_conductance_refresh_deg` and the run
+        // layer's `state_switching` at their defaults.
         let text = format!("{c:?}")
             .replace("integrator: Auto, ", "")
-            .replace("start: Rest, ", "")
+            .replace("start: Rest, periodic_test: EndState, ", "")
+            .replace(", state_switching: false", "")
             .replace("warm_start: Previous, ", "")
             .replace("injector_conductance_refresh_deg: 0.0, ", "")
             .replace("jacobian: Broyden, step_splits: 0, ", "")

@@ -251,7 +251,9 @@ injector = { model = "piezo" }
 "#;
     let injector = |steps: usize, integ: &str| engine_40x9("acc_injector", steps, integ, injector_cases);
     // The former default: fixed steps and a fresh Jacobian.
-    let former = "jacobian = \"fresh\"\nsteps = \"fixed\"";
+    // (And the periodicity test before session 15: the reference's orbit is then the one a
+    // further cycle repeats.)
+    let former = "jacobian = \"fresh\"\nsteps = \"fixed\"\nperiodic_test = \"cycles\"";
     let mut injector_runs = None;
     for (name, study) in [("engine", &engine as &dyn Fn(usize, &str) -> String), ("compressor", &compressor), ("injector", &injector)] {
         let (reference, _) = run(&study(2880, former), &format!("{name}-ref"));

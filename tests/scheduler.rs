@@ -78,10 +78,12 @@ fn lockstep_equals_per_candidate_bit_for_bit_whatever_the_batch() {
 
 #[test]
 fn lockstep_keeps_failures_with_their_candidate() {
-    // Two cycles at most: every candidate fails (not periodic) — each with its own reason and
+    // Two cycles at most, judged by a repeated cycle (the end-state test ends most of these
+    // runs after two): every candidate fails (not periodic) — each with its own reason and
     // crank angle, the same as when run alone — and the sweep still reports all of them.
     let mut s = study("");
     s.integration.max_cycles = 2;
+    s.integration.periodic_test = oilfilm::cycle::PeriodicTest::Cycles;
     let cs = cases(&s);
     let alone: Vec<CaseOutcome> = cs.iter().map(|c| run_case(&s, c)).collect();
     let (ls, _) = lockstep(&s, 4);

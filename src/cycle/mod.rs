@@ -166,6 +166,13 @@ pub struct CycleSettings {
     /// predate it).
     #[serde(default, skip_serializing_if = "Start::is_rest")]
     pub start: Start,
+    /// How a cycle is judged periodic. Default `end_state`: also when the journal's state at
+    /// the cycle's end repeats its state at the cycle's start closely enough that the next
+    /// cycle would repeat it within `periodic_tol` — one cycle fewer than `cycles`, which
+    /// waits for that next cycle (see [`PeriodicTest`]). Left out of the serialised settings
+    /// at its default.
+    #[serde(default, skip_serializing_if = "PeriodicTest::is_end_state")]
+    pub periodic_test: PeriodicTest,
     /// Also require the injection pressures to repeat between cycles. Not a study setting:
     /// the runner sets it when an injector model (a state of its own, which can drift over
     /// cycles while the orbit already repeats) feeds the film. Off for prescribed rules,
@@ -194,6 +201,13 @@ pub struct CycleSettings {
     /// (whose film content carries its own time step).
     #[serde(skip, default = "d_no_jump")]
     pub jump_min_pa: f64,
+    /// An injection rule switches on the journal's state (an attitude window). Not a study
+    /// setting: the run layer sets it. [`PeriodicTest::EndState`] then trusts a sensitivity
+    /// G measured only between cycles already within 10 × `periodic_tol` of each other —
+    /// never the transient from rest: on `g R4 8 MPa` (axial correction forced on) the
+    /// transient gave G = 0.98, the next cycle G = 46, and the run is a period-three orbit.
+    #[serde(skip)]
+    pub state_switching: bool,
 }
 
 /// A skipped field deserialises to its type's default (0 for f64), not to
@@ -241,11 +255,12 @@ fn is_default_first_cycle(v: &f64) -> bool {
 
 impl CycleSettings {
     /// The defaults before issue #15: `steps_per_cycle` fixed steps with a fresh
-    /// finite-difference Jacobian. References, and oracles that compare two film backends
+    /// finite-difference Jacobian, periodic when a cycle repeats the one before
+    /// ([`PeriodicTest::Cycles`]). References, and oracles that compare two film backends
     /// step for step, use it: adaptive steps and Broyden's refreshes follow the forces' last
-    /// bits.
+    /// bits, and a reference's orbit is then the one a further cycle repeats (≈ 10⁻⁷ c).
     pub fn fixed_steps() -> CycleSettings {
-        CycleSettings { steps: Steps::Fixed, jacobian: Jacobian::Fresh, ..CycleSettings::default() }
+        CycleSettings { steps: Steps::Fixed, jacobian: Jacobian::Fresh, periodic_test: PeriodicTest::Cycles, ..CycleSettings::default() }
     }
 }
 
@@ -267,9 +282,11 @@ impl Default for CycleSettings {
             p_max_tol_rel: d_p_max_tol(),
             first_cycle_step_factor: d_first_cycle(),
             start: Start::Rest,
+            periodic_test: PeriodicTest::EndState,
             periodic_injection: false,
             force_noise_rel: 0.0,
             jump_min_pa: d_no_jump(),
+            state_switching: false,
         }
     }
 }
@@ -304,6 +321,52 @@ impl Start {
     fn is_rest(&self) -> bool {
         *self == Start::Rest
     }
+}
+
+/// When a coupled cycle counts as periodic (`[integration] periodic_test`, issue #15).
+///
+/// `cycles`: when its orbit (and speed, injection pressures, film content) repeats the cycle
+/// before within `periodic_tol` at every output step. `end_state` (the default) adds the
+/// test a shooting method solves for: the cycle map's fixed point. A cycle k whose end
+/// state — the journal position (see [`end_state_gap`] for the velocity) and, under a drive,
+/// the crank speed — is within g of its start state has a successor that starts within g
+/// of it, and differs from it by about G·g, G the cycle's sensitivity to its start. G is measured from the two cycles before, as change(k, k − 1) / g(k − 1); the
+/// cycle counts as periodic when max(G, 1)·g(k) < 0.8 · periodic_tol and G ≤ 2 (a
+/// sensitive orbit keeps the `cycles` test). Where a rule switches on the journal's state
+/// (attitude windows, R4) G is trusted only from cycles already within 10 × `periodic_tol`
+/// (`CycleSettings::state_switching`), never from the transient from rest. Measured on the bundled engine study (session 15,
+/// 433 cycles): change(k + 1, k) / g(k) = 0.94–0.99 from the second cycle on — the cycles
+/// differ most at their start, the film's squeeze damping removes a start offset within
+/// the cycle — so the verdict is the one the `cycles` test gives a cycle later, for a third
+/// fewer cycles (3 → 2 for most candidates). Film states the journal's state does not
+/// carry keep the `cycles` test: an injector's (`periodic_injection`), JFO's film content.
+/// Case III (`[rotor]`) has its own test (`crate::flexible`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PeriodicTest {
+    /// The cycle repeats the one before (the test before session 15).
+    Cycles,
+    /// Also: the cycle's end state repeats its start state (see the type's docs).
+    #[default]
+    EndState,
+}
+
+impl PeriodicTest {
+    fn is_end_state(&self) -> bool {
+        *self == PeriodicTest::EndState
+    }
+}
+
+/// The gap between a cycle's start and end states ([`PeriodicTest::EndState`]): the
+/// journal position's change as a fraction of the clearance and, under a drive, the crank
+/// speed's relative change. The velocity is left out: the trapezoidal rule carries the
+/// stiff film mode as a step-to-step (−1)ⁿ ringing of the end velocities that moves no
+/// position (README "Cycle cost"), and on the bundled engine study the next cycle's change
+/// followed the position gap (ratio 0.97–0.99) while the velocity gap, ringing included,
+/// ran up to 17× larger.
+fn end_state_gap(start: ([f64; 2], f64), end: ([f64; 2], f64), clearance_m: f64) -> f64 {
+    let ((q0, w0), (q1, w1)) = (start, end);
+    ((q1[0] - q0[0]).hypot(q1[1] - q0[1]) / clearance_m).max(((w1 - w0) / w0).abs())
 }
 
 /// The static equilibrium for [`Start::QuasiStatic`]: Newton on `accel(q)` = 0 (the
@@ -718,7 +781,11 @@ pub fn run_cycle_with_events(
     // Splitting a failed step needs every film call of the failed try to be undoable (an
     // injector's state is rewound by the run layer's coupling).
     let splits = settings.step_splits;
+    // `PeriodicTest::EndState`: the last cycle's start-to-end gap, and whether it applies.
+    let end_state_applies = settings.periodic_test == PeriodicTest::EndState && !settings.periodic_injection;
+    let mut last_gap = f64::INFINITY;
     for cycle in 1..=settings.max_cycles {
+        let start_state = (st.q, speed.get());
         let mut samples = Vec::with_capacity(n);
         let mut orbit = Vec::with_capacity(n);
         let mut speeds = Vec::with_capacity(n);
@@ -864,9 +931,20 @@ pub fn run_cycle_with_events(
             samples.push(CycleSample { crank_deg: deg, x_m: q[0], y_m: q[1], vx_m_s: v[0], vy_m_s: v[1], speed_rad_s: speed.get(), film: fk, cylinder_pressure_pa: pc });
         }
         let now = CycleTrace { content: samples.iter().map(|s| s.film.content_m3).collect(), orbit, speeds, inj };
+        // A film with a content of its own (JFO) carries state the journal's does not.
+        let stateless_film = now.content.is_none();
         if periodicity.push(now, cycle, settings, |a, b| a.change_from(b, settings, clearance_m))? {
             return Ok(CycleResult { samples, cycles: cycle, film_solves: solves, clearance_m, jumps: vec![] });
         }
+        let gap = end_state_gap(start_state, (st.q, speed.get()), clearance_m);
+        if end_state_applies && stateless_film {
+            let sensitivity = periodicity.change / last_gap;
+            let trusted = !settings.state_switching || last_gap < 10.0 * settings.periodic_tol;
+            if trusted && sensitivity <= 2.0 && sensitivity.max(1.0) * gap < 0.8 * settings.periodic_tol {
+                return Ok(CycleResult { samples, cycles: cycle, film_solves: solves, clearance_m, jumps: vec![] });
+            }
+        }
+        last_gap = gap;
     }
     Err(CycleError::NotPeriodic { cycles: settings.max_cycles, change: periodicity.change })
 }

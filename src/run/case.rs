@@ -499,6 +499,7 @@ fn run_case_ii(study: &Study, case: &Case, film_handle: Option<&mut dyn CaseFilm
     let level_rules = injectors.is_empty() && !rows.is_empty() && rows.iter().all(|(_, r)| r.is_piecewise_constant());
     let mut settings = study.integration;
     settings.periodic_injection = !injectors.is_empty();
+    settings.state_switching = rows.iter().any(|(_, r)| r.switches_on_journal());
     if opts.cavitation == crate::cavitation::Cavitation::Jfo {
         // See `CycleSettings::p_max_tol_rel`: JFO's p_max spikes where a cavity collapses.
         settings.p_max_tol_rel = f64::INFINITY;
