@@ -302,9 +302,10 @@ impl Default for CycleSettings {
 /// whose film fails) starts from rest instead, so the start can only move the transient.
 /// Its film solves count in `film_solves`. Default `rest`: the quasi-static start saves no
 /// cycle (README "Cycle cost"): the thesis engine takes 3 either way, and the bundled engine
-/// study took 463 cycles against 427 (+5.5 % film solves). The orbits settle in 3, the floor
-/// of a whole-cycle comparison (a transient cycle, one that lands on the orbit, one that
-/// confirms it), and a start saves a cycle only from within `periodic_tol` of the orbit,
+/// study took 463 cycles against 427 (+5.5 % film solves; both under `periodic_test =
+/// "cycles"`). The orbits settle in 3 there, the floor of a whole-cycle comparison (a
+/// transient cycle, one that lands on the orbit, one that confirms it; the end-state test
+/// drops the last), and a start saves a cycle only from within `periodic_tol` of the orbit,
 /// which the static equilibrium at one angle is not (the orbit there carries squeeze).
 /// Case III (`[rotor]`) starts at rest.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
