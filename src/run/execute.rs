@@ -4,7 +4,9 @@
 //! [`super::tables`]' and [`super::sweep`]'s.
 //!
 //! Determinism: a case's numbers do not depend on the thread count, the schedule or the
-//! order cases finish in (each case owns its warm starts; see [`super::lockstep`]).
+//! order cases start or finish in (each case owns its warm starts; see [`super::lockstep`]).
+//! Per candidate, cases start longest expected first ([`expected_cost`]), each worker taking
+//! the next as it frees.
 
 use super::case::{CaseError, CaseOutcome, run_case};
 use super::lockstep::run_lockstep;
@@ -68,7 +70,16 @@ pub fn run_cases<E: Send>(study: &Study, cases: &[Case], mut sink: impl FnMut(Ca
                     let _ = tx.send(run_case(study, c));
                 }
             };
-            cases.par_iter().for_each_with(tx, one);
+            // The expected longest first, each worker taking the next case as it frees: the
+            // last cases to finish are then short ones (see [`expected_cost`]).
+            let order = longest_first(study, cases);
+            let next = std::sync::atomic::AtomicUsize::new(0);
+            let workers = rayon::current_num_threads().clamp(1, cases.len().max(1));
+            (0..workers).into_par_iter().for_each_with(tx, |tx, _| {
+                while let Some(&i) = order.get(next.fetch_add(1, std::sync::atomic::Ordering::Relaxed)) {
+                    one(tx, &cases[i]);
+                }
+            });
         });
         let mut err = None;
         for o in rx {
@@ -81,6 +92,35 @@ pub fn run_cases<E: Send>(study: &Study, cases: &[Case], mut sink: impl FnMut(Ca
         }
         err.map_or(Ok(()), Err)
     })
+}
+
+/// A case's expected cost, relative: the film solves a candidate of its kind took on the
+/// bundled engine study (session 15, 90×21, the defaults). An attitude-window rule (R4:
+/// 3–4 cycles, ≈ 7 600 solves) about 2.5× a crank-window rule (R1–R3: 2–3 cycles, ≈ 2 000–3
+/// 300), an injector model ≈ 3× (more cycles and its probe solves), JFO ≈ 10× (its orbit
+/// settles over 5–14 cycles). Only the order cases start in follows it (longest first, so
+/// that two cores do not end on one long R4 candidate: that tail was 2–3 s of the study's
+/// 33–34 s); every result is the same whatever the order.
+fn expected_cost(study: &Study, c: &Case) -> u32 {
+    let study = c.study.as_deref().unwrap_or(study);
+    let mut w = 2;
+    if c.design.rows.iter().any(|(_, r)| r.switches_on_journal()) {
+        w += 3;
+    }
+    if matches!(c.design.injection, crate::study::Injection::Model(_)) {
+        w += 4;
+    }
+    if study.film.cavitation == Some(crate::cavitation::Cavitation::Jfo) {
+        w *= 10;
+    }
+    w
+}
+
+/// Indices of `cases`, the highest [`expected_cost`] first, ties in case order.
+fn longest_first(study: &Study, cases: &[Case]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..cases.len()).collect();
+    order.sort_by_key(|&i| std::cmp::Reverse(expected_cost(study, &cases[i])));
+    order
 }
 
 /// Runs all cases in memory (no files) and returns their outcomes by candidate_id, with the
@@ -199,5 +239,33 @@ impl Progress {
         if let Some(b) = &self.bar {
             b.finish();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The bundled engine study starts its attitude-window (R4) candidates first, the rest
+    /// after them, each group in case order; every case exactly once.
+    #[test]
+    fn longest_first_starts_attitude_windows_then_keeps_case_order() {
+        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/studies/ice_hybrid_rules.toml")).unwrap();
+        let plan = Plan::from_str_named(&text, "ice_hybrid_rules.toml").unwrap();
+        let cs = cases(&plan);
+        let order = longest_first(&plan.base, &cs);
+        let mut seen = order.clone();
+        seen.sort_unstable();
+        assert_eq!(seen, (0..cs.len()).collect::<Vec<_>>(), "a permutation");
+        let r4 = cs.iter().filter(|c| c.design.rows.iter().any(|(_, r)| r.switches_on_journal())).count();
+        assert_eq!(r4, 32, "bundled study changed: update this test");
+        let (first, rest) = order.split_at(r4);
+        assert!(first.iter().all(|&i| cs[i].label.contains("R4")), "{:?}", first.iter().map(|&i| &cs[i].label).collect::<Vec<_>>());
+        assert!(first.windows(2).all(|w| w[0] < w[1]) && rest.windows(2).all(|w| w[0] < w[1]), "ties keep case order");
+        let with_injector = text.replace("[hybrid]", "[hybrid]\ninjector = { model = \"piezo\" }\ncompare_prescribed = true");
+        let plan = Plan::from_str_named(&with_injector, "i.toml").unwrap();
+        let cs = cases(&plan);
+        let order = longest_first(&plan.base, &cs);
+        assert!(matches!(cs[order[0]].design.injection, crate::study::Injection::Model(_)) && cs[order[0]].label.contains("R4"), "{}", cs[order[0]].label);
     }
 }
