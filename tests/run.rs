@@ -142,7 +142,7 @@ fn hybrid_validation_names_the_field() {
     assert!(e.contains("hybrid.land_ratio = 0.7 is out of range: 0 < land_ratio < 0.5"), "{e}");
 }
 
-/// The issue-#15 options' study keys: `[integration] start`, `[film.solver_params]
+/// The issue-#15 options' study keys: `[integration] start` and `periodic_test`, `[film.solver_params]
 /// warm_start` and `[hybrid] injector_conductance_refresh_deg` parse from the bundled
 /// studies, and bad values are refused naming the field, the value and the allowed range.
 #[test]
@@ -157,6 +157,11 @@ fn cycle_cost_options_parse_and_are_validated() {
     assert!(e.contains("orbit") && e.contains("rest") && e.contains("quasi_static"), "{e}");
     let e = Study::from_str_named(&flex.replace("[integration]", "[integration]\nstart = \"quasi_static\""), "f.toml").unwrap_err().to_string();
     assert!(e.contains("integration.start") && e.contains("[rotor]"), "{e}");
+    assert_eq!(Study::from_str_named(&rules, "a.toml").unwrap().integration.periodic_test, oilfilm::cycle::PeriodicTest::EndState);
+    let s = Study::from_str_named(&rules.replace("[integration]", "[integration]\nperiodic_test = \"cycles\""), "a.toml").unwrap();
+    assert_eq!(s.integration.periodic_test, oilfilm::cycle::PeriodicTest::Cycles);
+    let e = Study::from_str_named(&rules.replace("[integration]", "[integration]\nperiodic_test = \"shooting\""), "a.toml").unwrap_err().to_string();
+    assert!(e.contains("shooting") && e.contains("cycles") && e.contains("end_state"), "{e}");
     let s = Study::from_str_named(&format!("{rules}\n[film.solver_params]\nwarm_start = \"extrapolated\"\n"), "a.toml").unwrap();
     assert_eq!(s.film.solver_params.warm_start, oilfilm::WarmStart::Extrapolated);
     let with = |x: &str| injector.replace("injector = { model = \"piezo\" }", &format!("injector = {{ model = \"piezo\" }}\ninjector_conductance_refresh_deg = {x}"));
