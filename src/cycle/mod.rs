@@ -47,13 +47,17 @@ use thiserror::Error;
 mod adaptive;
 mod newton;
 mod periodicity;
+mod start;
 use adaptive::{Adaptive, interpolate_film};
 pub use newton::{BDF2_MAX_RATIO, BROYDEN_TOL_SHARE, FD_RESOLVE_FACTOR, NOISE_TOL_FACTOR};
 use newton::{Eval, StepState, newton_advance};
 pub(crate) use newton::{fd_step_max, noise_tolerance, unresolved_fd_step};
-use periodicity::CycleTrace;
+pub use periodicity::PeriodicTest;
+use periodicity::{CycleTrace, EndStateTest};
 pub(crate) use periodicity::{Periodicity, content_change, orbit_change};
 pub use periodicity::{SETTLE_FLOOR, SETTLE_WINDOW};
+pub use start::Start;
+use start::quasi_static_position;
 
 /// Time-integration settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -289,123 +293,6 @@ impl Default for CycleSettings {
             state_switching: false,
         }
     }
-}
-
-/// The state a coupled cycle starts from (`[integration] start`, issue #15).
-///
-/// `quasi_static`: the journal at rest where the film force balances the mechanism's load
-/// at crank angle 0 (the first point of the quasi-static orbit, thesis case I), found by
-/// Newton on the journal acceleration a(x, y) = 0 at zero velocity with a finite-difference
-/// Jacobian (steps of 10⁻⁴ c), from the centre displaced half the clearance along the load,
-/// each update capped at 0.2 c and the eccentricity at 0.95; it ends when an update is
-/// below `corrector_tol` · c (at most 30 updates). A search that does not converge (or
-/// whose film fails) starts from rest instead, so the start can only move the transient.
-/// Its film solves count in `film_solves`. Default `rest`: the quasi-static start saves no
-/// cycle (README "Cycle cost"): the thesis engine takes 3 either way, and the bundled engine
-/// study took 463 cycles against 427 (+5.5 % film solves; both under `periodic_test =
-/// "cycles"`). The orbits settle in 3 there, the floor of a whole-cycle comparison (a
-/// transient cycle, one that lands on the orbit, one that confirms it; the end-state test
-/// drops the last), and a start saves a cycle only from within `periodic_tol` of the orbit,
-/// which the static equilibrium at one angle is not (the orbit there carries squeeze).
-/// Case III (`[rotor]`) starts at rest.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Start {
-    /// At rest, 10⁻³ c off centre (a centred journal has no line of centres).
-    #[default]
-    Rest,
-    /// At rest at the static equilibrium under the load at crank angle 0.
-    QuasiStatic,
-}
-
-impl Start {
-    fn is_rest(&self) -> bool {
-        *self == Start::Rest
-    }
-}
-
-/// When a coupled cycle counts as periodic (`[integration] periodic_test`, issue #15).
-///
-/// `cycles`: when its orbit (and speed, injection pressures, film content) repeats the cycle
-/// before within `periodic_tol` at every output step. `end_state` (the default) adds the
-/// test a shooting method solves for: the cycle map's fixed point. A cycle k whose end
-/// state — the journal position (see [`end_state_gap`] for the velocity) and, under a drive,
-/// the crank speed — is within g of its start state has a successor that starts within g
-/// of it, and differs from it by about G·g, G the cycle's sensitivity to its start. G is measured from the two cycles before, as change(k, k − 1) / g(k − 1); the
-/// cycle counts as periodic when max(G, 1)·g(k) < 0.8 · periodic_tol and G ≤ 2 (a
-/// sensitive orbit keeps the `cycles` test). Where a rule switches on the journal's state
-/// (attitude windows, R4) G is trusted only from cycles already within 10 × `periodic_tol`
-/// (`CycleSettings::state_switching`), never from the transient from rest. Measured on the bundled engine study (session 15,
-/// 433 cycles): change(k + 1, k) / g(k) = 0.94–0.99 from the second cycle on — the cycles
-/// differ most at their start, the film's squeeze damping removes a start offset within
-/// the cycle — so the verdict is the one the `cycles` test gives a cycle later, for a third
-/// fewer cycles (3 → 2 for most candidates). Film states the journal's state does not
-/// carry keep the `cycles` test: an injector's (`periodic_injection`), JFO's film content.
-/// Case III (`[rotor]`) has its own test (`crate::flexible`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PeriodicTest {
-    /// The cycle repeats the one before (the test before session 15).
-    Cycles,
-    /// Also: the cycle's end state repeats its start state (see the type's docs).
-    #[default]
-    EndState,
-}
-
-impl PeriodicTest {
-    fn is_end_state(&self) -> bool {
-        *self == PeriodicTest::EndState
-    }
-}
-
-/// The gap between a cycle's start and end states ([`PeriodicTest::EndState`]): the
-/// journal position's change as a fraction of the clearance and, under a drive, the crank
-/// speed's relative change. The velocity is left out: the trapezoidal rule carries the
-/// stiff film mode as a step-to-step (−1)ⁿ ringing of the end velocities that moves no
-/// position (README "Cycle cost"), and on the bundled engine study the next cycle's change
-/// followed the position gap (ratio 0.97–0.99) while the velocity gap, ringing included,
-/// ran up to 17× larger.
-fn end_state_gap(start: ([f64; 2], f64), end: ([f64; 2], f64), clearance_m: f64) -> f64 {
-    let ((q0, w0), (q1, w1)) = (start, end);
-    ((q1[0] - q0[0]).hypot(q1[1] - q0[1]) / clearance_m).max(((w1 - w0) / w0).abs())
-}
-
-/// The static equilibrium for [`Start::QuasiStatic`]: Newton on `accel(q)` = 0 (the
-/// journal's acceleration at rest at position q). `None` where it does not converge.
-fn quasi_static_position(accel: &mut dyn FnMut([f64; 2]) -> Result<[f64; 2], CycleError>, clearance_m: f64, tol: f64) -> Option<[f64; 2]> {
-    let c = clearance_m;
-    // The load's direction: the acceleration of a centred journal (no film force).
-    let a0 = accel([1e-3 * c, 0.0]).ok()?;
-    let n0 = a0[0].hypot(a0[1]);
-    if !(n0 > 0.0 && n0.is_finite()) {
-        return None;
-    }
-    let mut q = [0.5 * c * a0[0] / n0, 0.5 * c * a0[1] / n0];
-    let d = 1e-4 * c;
-    for _ in 0..30 {
-        let a = accel(q).ok()?;
-        let ax = accel([q[0] + d, q[1]]).ok()?;
-        let ay = accel([q[0], q[1] + d]).ok()?;
-        let j = [[(ax[0] - a[0]) / d, (ay[0] - a[0]) / d], [(ax[1] - a[1]) / d, (ay[1] - a[1]) / d]];
-        let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
-        if !(det.abs() > 0.0 && det.is_finite()) {
-            return None;
-        }
-        let mut dq = [-(j[1][1] * a[0] - j[0][1] * a[1]) / det, -(-j[1][0] * a[0] + j[0][0] * a[1]) / det];
-        let n = dq[0].hypot(dq[1]);
-        if n > 0.2 * c {
-            dq = [dq[0] * 0.2 * c / n, dq[1] * 0.2 * c / n];
-        }
-        q = [q[0] + dq[0], q[1] + dq[1]];
-        let e = q[0].hypot(q[1]);
-        if e > 0.95 * c {
-            q = [q[0] * 0.95 * c / e, q[1] * 0.95 * c / e];
-        }
-        if n < tol * c {
-            return Some(q);
-        }
-    }
-    None
 }
 
 /// Time-stepping scheme.
@@ -782,9 +669,7 @@ pub fn run_cycle_with_events(
     // Splitting a failed step needs every film call of the failed try to be undoable (an
     // injector's state is rewound by the run layer's coupling).
     let splits = settings.step_splits;
-    // `PeriodicTest::EndState`: the last cycle's start-to-end gap, and whether it applies.
-    let end_state_applies = settings.periodic_test == PeriodicTest::EndState && !settings.periodic_injection;
-    let mut last_gap = f64::INFINITY;
+    let mut end_state = EndStateTest::new(settings);
     for cycle in 1..=settings.max_cycles {
         let start_state = (st.q, speed.get());
         let mut samples = Vec::with_capacity(n);
@@ -933,19 +818,12 @@ pub fn run_cycle_with_events(
         }
         let now = CycleTrace { content: samples.iter().map(|s| s.film.content_m3).collect(), orbit, speeds, inj };
         // A film with a content of its own (JFO) carries state the journal's does not.
-        let stateless_film = now.content.is_none();
-        if periodicity.push(now, cycle, settings, |a, b| a.change_from(b, settings, clearance_m))? {
+        let film_state = now.content.is_some();
+        if periodicity.push(now, cycle, settings, |a, b| a.change_from(b, settings, clearance_m))?
+            || end_state.repeats(start_state, (st.q, speed.get()), periodicity.change, film_state, settings, clearance_m)
+        {
             return Ok(CycleResult { samples, cycles: cycle, film_solves: solves, clearance_m, jumps: vec![] });
         }
-        let gap = end_state_gap(start_state, (st.q, speed.get()), clearance_m);
-        if end_state_applies && stateless_film {
-            let sensitivity = periodicity.change / last_gap;
-            let trusted = !settings.state_switching || last_gap < 10.0 * settings.periodic_tol;
-            if trusted && sensitivity <= 2.0 && sensitivity.max(1.0) * gap < 0.8 * settings.periodic_tol {
-                return Ok(CycleResult { samples, cycles: cycle, film_solves: solves, clearance_m, jumps: vec![] });
-            }
-        }
-        last_gap = gap;
     }
     Err(CycleError::NotPeriodic { cycles: settings.max_cycles, change: periodicity.change })
 }
@@ -963,39 +841,6 @@ fn period_word(k: &usize) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The quasi-static start's Newton finds the root of a film-like acceleration — a stiff,
-    /// nonlinear, cross-coupled restoring force that grows without bound towards contact —
-    /// from the load direction, and reports `None` for a load the film cannot carry.
-    #[test]
-    fn quasi_static_position_finds_the_equilibrium_of_a_stiffening_film() {
-        let c = 30e-6;
-        // Film force of a short-bearing-like film: stiffness ∝ 1/(1 − ε²)², with attitude.
-        let film = |q: [f64; 2]| {
-            let e = (q[0].hypot(q[1]) / c).min(0.999);
-            let k = 1e9 / (1.0 - e * e).powi(2);
-            [-k * (q[0] + 0.6 * q[1]), -k * (q[1] - 0.6 * q[0])]
-        };
-        for load in [[2e3, -5e3], [-12e3, 1e3], [0.0, 40e3]] {
-            let mut evals = 0;
-            let mut accel = |q: [f64; 2]| -> Result<[f64; 2], CycleError> {
-                evals += 1;
-                let f = film(q);
-                Ok([(f[0] + load[0]) / 2.0, (f[1] + load[1]) / 2.0])
-            };
-            let q = quasi_static_position(&mut accel, c, 1e-6).expect("converges");
-            let f = film(q);
-            let miss = (f[0] + load[0]).hypot(f[1] + load[1]) / load[0].hypot(load[1]);
-            assert!(miss < 1e-4, "load {load:?}: q {q:?}, force balance off by {miss:.1e} ({evals} evaluations)");
-            assert!(q[0].hypot(q[1]) < 0.95 * c);
-        }
-        // A load beyond what ε ≤ 0.95 carries: no equilibrium inside the cap.
-        let mut accel = |q: [f64; 2]| -> Result<[f64; 2], CycleError> {
-            let f = film(q);
-            Ok([f[0] + 1e9, f[1]])
-        };
-        assert_eq!(quasi_static_position(&mut accel, c, 1e-6), None);
-    }
 
     /// Samples of a flow g(θ) = 1 + θ/360 on a window (0, 180], zero elsewhere, at the
     /// ends of `m` steps over 360°, holding the left limit at each edge as the cycle does.

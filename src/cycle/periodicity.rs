@@ -2,9 +2,11 @@
 //! when a cycle repeats the one before within `periodic_tol` (the orbit, the speed, an
 //! injector's pressures, a JFO film's content), when an orbit has period two
 //! ([`CycleError::PeriodTwo`]), three or four ([`CycleError::Subharmonic`]), and when it
-//! has stopped settling ([`CycleError::NotSettling`]).
+//! has stopped settling ([`CycleError::NotSettling`]); and, in case II, when a cycle's end
+//! state repeats its start ([`PeriodicTest::EndState`]).
 
 use super::{CycleError, CycleSettings};
+use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
 /// The periodicity test over the cycles' traces `T` (module docs), shared by case II and
@@ -198,6 +200,82 @@ impl CycleTrace {
             change = change.max(c);
         }
         change
+    }
+}
+
+/// When a coupled cycle counts as periodic (`[integration] periodic_test`, issue #15).
+///
+/// `cycles`: when its orbit (and speed, injection pressures, film content) repeats the cycle
+/// before within `periodic_tol` at every output step. `end_state` (the default) adds the
+/// test a shooting method solves for: the cycle map's fixed point. A cycle k whose end
+/// state — the journal position (see `end_state_gap` for the velocity) and, under a drive,
+/// the crank speed — is within g of its start state has a successor that starts within g
+/// of it, and differs from it by about G·g, G the cycle's sensitivity to its start. G is measured from the two cycles before, as change(k, k − 1) / g(k − 1); the
+/// cycle counts as periodic when max(G, 1)·g(k) < 0.8 · periodic_tol and G ≤ 2 (a
+/// sensitive orbit keeps the `cycles` test). Where a rule switches on the journal's state
+/// (attitude windows, R4) G is trusted only from cycles already within 10 × `periodic_tol`
+/// (`CycleSettings::state_switching`), never from the transient from rest. Measured on the bundled engine study (session 15,
+/// 433 cycles): change(k + 1, k) / g(k) = 0.94–0.99 from the second cycle on — the cycles
+/// differ most at their start, the film's squeeze damping removes a start offset within
+/// the cycle — so the verdict is the one the `cycles` test gives a cycle later, for a third
+/// fewer cycles (3 → 2 for most candidates). Film states the journal's state does not
+/// carry keep the `cycles` test: an injector's (`periodic_injection`), JFO's film content.
+/// Case III (`[rotor]`) has its own test (`crate::flexible`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PeriodicTest {
+    /// The cycle repeats the one before (the test before session 15).
+    Cycles,
+    /// Also: the cycle's end state repeats its start state (see the type's docs).
+    #[default]
+    EndState,
+}
+
+impl PeriodicTest {
+    pub(super) fn is_end_state(&self) -> bool {
+        *self == PeriodicTest::EndState
+    }
+}
+
+/// The gap between a cycle's start and end states ([`PeriodicTest::EndState`]): the
+/// journal position's change as a fraction of the clearance and, under a drive, the crank
+/// speed's relative change. The velocity is left out: the trapezoidal rule carries the
+/// stiff film mode as a step-to-step (−1)ⁿ ringing of the end velocities that moves no
+/// position (README "Cycle cost"), and on the bundled engine study the next cycle's change
+/// followed the position gap (ratio 0.97–0.99) while the velocity gap, ringing included,
+/// ran up to 17× larger.
+fn end_state_gap(start: ([f64; 2], f64), end: ([f64; 2], f64), clearance_m: f64) -> f64 {
+    let ((q0, w0), (q1, w1)) = (start, end);
+    ((q1[0] - q0[0]).hypot(q1[1] - q0[1]) / clearance_m).max(((w1 - w0) / w0).abs())
+}
+
+/// [`PeriodicTest::EndState`] over a run's cycles: the previous cycle's start-to-end gap,
+/// from which the next cycle's sensitivity G is measured (see [`PeriodicTest`]).
+pub(super) struct EndStateTest {
+    /// The test applies: `end_state` asked for, and no injector state of its own.
+    applies: bool,
+    /// The last cycle's gap ([`end_state_gap`]; ∞ before the first).
+    last_gap: f64,
+}
+
+impl EndStateTest {
+    pub(super) fn new(settings: &CycleSettings) -> Self {
+        EndStateTest { applies: settings.periodic_test == PeriodicTest::EndState && !settings.periodic_injection, last_gap: f64::INFINITY }
+    }
+
+    /// Takes a cycle that started at `start` and ended at `end` (position, crank speed), its
+    /// change from the cycle before being `change`; `film_state`: the film carries a state of
+    /// its own (JFO's content), which keeps the repeated-cycle test. Whether the cycle's
+    /// successor would repeat it within `periodic_tol`.
+    pub(super) fn repeats(&mut self, start: ([f64; 2], f64), end: ([f64; 2], f64), change: f64, film_state: bool, settings: &CycleSettings, clearance_m: f64) -> bool {
+        let gap = end_state_gap(start, end, clearance_m);
+        let last_gap = std::mem::replace(&mut self.last_gap, gap);
+        if !self.applies || film_state {
+            return false;
+        }
+        let sensitivity = change / last_gap;
+        let trusted = !settings.state_switching || last_gap < 10.0 * settings.periodic_tol;
+        trusted && sensitivity <= 2.0 && sensitivity.max(1.0) * gap < 0.8 * settings.periodic_tol
     }
 }
 
