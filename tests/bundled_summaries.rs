@@ -65,14 +65,6 @@
 //! and 4.23e-4 (injected flow), within `periodic_tol`'s 10⁻³ c of orbit; film solves fall
 //! 20 % on `ice_hybrid_rules` (335 131 → 266 293) and 14 % on the design-space shard.
 //!
-//! Re-pinned an eighth time on purpose (session 16, issue #15: the end-state test covers
-//! injector candidates too, the injectors' whole state — strokes, velocities, chamber and
-//! line pressures, `Injector::state_scaled` — in the gap, trusted as for attitude windows
-//! only from a cycle already within 10 × `periodic_tol`). Only `ice_injector` changed, and
-//! only its f-R1 piezo candidate (one cycle fewer): every status and the ranking are the
-//! same, the values within 2.9e-5 (injected flow), 4.2e-6 (h_min); film solves 12 916 →
-//! 11 947.
-//!
 //! The hash covers every summary column but `wall_s`, rows by `candidate_id`, columns by
 //! name, floats by their bits (NaN as `nan`). It is exact on one machine class: the solvers
 //! are deterministic, but a CPU with other SIMD paths in a dependency could move the last

@@ -53,7 +53,7 @@ pub use newton::{BDF2_MAX_RATIO, BROYDEN_TOL_SHARE, FD_RESOLVE_FACTOR, NOISE_TOL
 use newton::{Eval, StepState, newton_advance};
 pub(crate) use newton::{fd_step_max, noise_tolerance, unresolved_fd_step};
 pub use periodicity::PeriodicTest;
-use periodicity::{CycleTrace, EndStateTest, own_state_gap};
+use periodicity::{CycleTrace, EndStateTest};
 pub(crate) use periodicity::{Periodicity, content_change, orbit_change};
 pub use periodicity::{SETTLE_FLOOR, SETTLE_WINDOW};
 pub use start::Start;
@@ -173,9 +173,8 @@ pub struct CycleSettings {
     /// How a cycle is judged periodic. Default `end_state`: also when the journal's state at
     /// the cycle's end repeats its state at the cycle's start closely enough that the next
     /// cycle would repeat it within `periodic_tol` — one cycle fewer than `cycles`, which
-    /// waits for that next cycle (see [`PeriodicTest`]; an injector model's state counts as
-    /// the journal's, a JFO film keeps `cycles`). Left out of the serialised settings at its
-    /// default.
+    /// waits for that next cycle (see [`PeriodicTest`]). Left out of the serialised settings
+    /// at its default.
     #[serde(default, skip_serializing_if = "PeriodicTest::is_end_state")]
     pub periodic_test: PeriodicTest,
     /// Also require the injection pressures to repeat between cycles. Not a study setting:
@@ -593,13 +592,6 @@ pub trait FilmForce {
     /// adaptive step or a failed try that is split). A film with a state of its own between
     /// steps (JFO's film content) commits it here. Provided: nothing.
     fn accept(&mut self) {}
-    /// The state of the film's own dynamics at the last accepted state, each component in
-    /// units of its range (an injector model's strokes and pressures,
-    /// `crate::injector::Injector::state_scaled`), for the end-state periodicity test
-    /// ([`PeriodicTest::EndState`]). Provided: none.
-    fn own_state(&self) -> Vec<f64> {
-        vec![]
-    }
 }
 
 impl<F: FnMut(f64, &JournalState) -> Result<FilmResult, FilmError>> FilmForce for F {
@@ -678,8 +670,6 @@ pub fn run_cycle_with_events(
     // injector's state is rewound by the run layer's coupling).
     let splits = settings.step_splits;
     let mut end_state = EndStateTest::new(settings);
-    // The film's own state the cycle starts at (an injector's).
-    let mut start_own = film.borrow().own_state();
     for cycle in 1..=settings.max_cycles {
         let start_state = (st.q, speed.get());
         let mut samples = Vec::with_capacity(n);
@@ -829,11 +819,8 @@ pub fn run_cycle_with_events(
         let now = CycleTrace { content: samples.iter().map(|s| s.film.content_m3).collect(), orbit, speeds, inj };
         // A film with a content of its own (JFO) carries state the journal's does not.
         let film_state = now.content.is_some();
-        let end_own = film.borrow().own_state();
-        let own_gap = own_state_gap(&start_own, &end_own);
-        start_own = end_own;
         if periodicity.push(now, cycle, settings, |a, b| a.change_from(b, settings, clearance_m))?
-            || end_state.repeats(start_state, (st.q, speed.get()), own_gap, periodicity.change, film_state, settings, clearance_m)
+            || end_state.repeats(start_state, (st.q, speed.get()), periodicity.change, film_state, settings, clearance_m)
         {
             return Ok(CycleResult { samples, cycles: cycle, film_solves: solves, clearance_m, jumps: vec![] });
         }

@@ -218,16 +218,9 @@ impl CycleTrace {
 /// 433 cycles): change(k + 1, k) / g(k) = 0.94–0.99 from the second cycle on — the cycles
 /// differ most at their start, the film's squeeze damping removes a start offset within
 /// the cycle — so the verdict is the one the `cycles` test gives a cycle later, for a third
-/// fewer cycles (3 → 2 for most candidates). An injector model's state (strokes,
-/// velocities, chamber and line pressures; `FilmForce::own_state`) is part of the gap, and
-/// as for attitude windows G is trusted only from cycles already within 10 × `periodic_tol`:
-/// on 24 piezo candidates (layouts a–h × R1/R2/R3 10 MPa, 90×21, session 16) every status
-/// is the `cycles` test's, the values within 1.8·10⁻⁵, and four R1 candidates settle in 3
-/// cycles instead of 4. With the rows' P_inj alone in the gap, `c R2 10 MPa` ended after 2
-/// cycles 8.7 % off its 13-cycle orbit (a shut needle hides the chamber pressures); with the
-/// whole state but G trusted from the transient, two R3 candidates that never settle ended
-/// as ok after 2–3 cycles. JFO's film content (a field, not the summary ∫θh the film reports)
-/// keeps the `cycles` test. Case III (`[rotor]`) has its own test (`crate::flexible`).
+/// fewer cycles (3 → 2 for most candidates). Film states the journal's state does not
+/// carry keep the `cycles` test: an injector's (`periodic_injection`), JFO's film content.
+/// Case III (`[rotor]`) has its own test (`crate::flexible`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PeriodicTest {
@@ -256,17 +249,10 @@ fn end_state_gap(start: ([f64; 2], f64), end: ([f64; 2], f64), clearance_m: f64)
     ((q1[0] - q0[0]).hypot(q1[1] - q0[1]) / clearance_m).max(((w1 - w0) / w0).abs())
 }
 
-/// The film's own state's share of the end-state gap (`FilmForce::own_state`, in units of
-/// each component's range): the largest change from the cycle's start (`start`) to its end
-/// (`end`); `None` where there is no such state.
-pub(super) fn own_state_gap(start: &[f64], end: &[f64]) -> Option<f64> {
-    (!end.is_empty() && start.len() == end.len()).then(|| start.iter().zip(end).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max))
-}
-
 /// [`PeriodicTest::EndState`] over a run's cycles: the previous cycle's start-to-end gap,
 /// from which the next cycle's sensitivity G is measured (see [`PeriodicTest`]).
 pub(super) struct EndStateTest {
-    /// The test applies: `end_state` asked for.
+    /// The test applies: `end_state` asked for, and no injector state of its own.
     applies: bool,
     /// The last cycle's gap ([`end_state_gap`]; ∞ before the first).
     last_gap: f64,
@@ -274,24 +260,21 @@ pub(super) struct EndStateTest {
 
 impl EndStateTest {
     pub(super) fn new(settings: &CycleSettings) -> Self {
-        EndStateTest { applies: settings.periodic_test == PeriodicTest::EndState, last_gap: f64::INFINITY }
+        EndStateTest { applies: settings.periodic_test == PeriodicTest::EndState && !settings.periodic_injection, last_gap: f64::INFINITY }
     }
 
-    /// Takes a cycle that started at `start` and ended at `end` (position, crank speed), with
-    /// `own_gap` the gap of the film's own state ([`own_state_gap`]; an injector's), its
-    /// change from the cycle before being `change`; `film_state`: the film carries a content
-    /// of its own (JFO), which keeps the repeated-cycle test, as does an injector model
-    /// whose state is not reported. Whether the cycle's successor would repeat it within
-    /// `periodic_tol`.
-    pub(super) fn repeats(&mut self, start: ([f64; 2], f64), end: ([f64; 2], f64), own_gap: Option<f64>, change: f64, film_state: bool, settings: &CycleSettings, clearance_m: f64) -> bool {
-        let gap = end_state_gap(start, end, clearance_m).max(own_gap.unwrap_or(0.0));
+    /// Takes a cycle that started at `start` and ended at `end` (position, crank speed), its
+    /// change from the cycle before being `change`; `film_state`: the film carries a state of
+    /// its own (JFO's content), which keeps the repeated-cycle test. Whether the cycle's
+    /// successor would repeat it within `periodic_tol`.
+    pub(super) fn repeats(&mut self, start: ([f64; 2], f64), end: ([f64; 2], f64), change: f64, film_state: bool, settings: &CycleSettings, clearance_m: f64) -> bool {
+        let gap = end_state_gap(start, end, clearance_m);
         let last_gap = std::mem::replace(&mut self.last_gap, gap);
-        // An injector model whose state the film does not report keeps the `cycles` test.
-        if !self.applies || film_state || (settings.periodic_injection && own_gap.is_none()) {
+        if !self.applies || film_state {
             return false;
         }
         let sensitivity = change / last_gap;
-        let trusted = !(settings.state_switching || settings.periodic_injection) || last_gap < 10.0 * settings.periodic_tol;
+        let trusted = !settings.state_switching || last_gap < 10.0 * settings.periodic_tol;
         trusted && sensitivity <= 2.0 && sensitivity.max(1.0) * gap < 0.8 * settings.periodic_tol
     }
 }
@@ -299,37 +282,6 @@ impl EndStateTest {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// An injector candidate (`periodic_injection`) takes the end-state test only with its
-    /// injectors' state reported, counts that state's gap, and trusts G only from a cycle
-    /// already within 10 × `periodic_tol` (the R3 piezo candidates that a transient's G
-    /// ended as ok, session 16).
-    #[test]
-    fn end_state_takes_an_injector_by_its_reported_state_from_a_settled_cycle() {
-        assert_eq!(own_state_gap(&[], &[]), None);
-        assert_eq!(own_state_gap(&[1.0], &[1.0, 2.0]), None, "a state of another shape");
-        let g = own_state_gap(&[0.1, 0.5], &[0.1004, 0.4]).expect("same shape");
-        assert!((g - 0.1).abs() < 1e-12, "{g}");
-        let settings = CycleSettings { periodic_injection: true, ..CycleSettings::default() };
-        let (c, tol) = (30e-6, settings.periodic_tol);
-        let at = |dx: f64| ([dx * c, 0.0], 300.0);
-        // Unreported injector state: the repeated-cycle test only.
-        let mut t = EndStateTest::new(&settings);
-        t.repeats(at(0.0), at(1e-5), None, 1.0, false, &settings, c);
-        assert!(!t.repeats(at(0.0), at(1e-6), None, 1e-6, false, &settings, c));
-        // Reported, from rest: the transient's G is not trusted ...
-        let mut t = EndStateTest::new(&settings);
-        t.repeats(at(0.0), at(0.5), Some(0.0), 1.0, false, &settings, c);
-        assert!(!t.repeats(at(0.0), at(1e-5), Some(1e-5), 0.4, false, &settings, c), "last gap 0.5 ≥ 10 × {tol}");
-        // ... a settled cycle's is, and the injector's own gap counts.
-        assert!(t.repeats(at(0.0), at(1e-5), Some(1e-5), 5e-6, false, &settings, c), "G = 0.5 from a gap of 1e-5");
-        assert!(!t.repeats(at(0.0), at(1e-5), Some(0.9 * tol), 5e-6, false, &settings, c), "the injector's gap 0.9 × tol");
-        // The same cycles without an injector model need no own state.
-        let plain = CycleSettings::default();
-        let mut t = EndStateTest::new(&plain);
-        t.repeats(at(0.0), at(1e-5), None, 1.0, false, &plain, c);
-        assert!(t.repeats(at(0.0), at(1e-6), None, 1e-6, false, &plain, c));
-    }
 
     /// The settling test: a run whose changes stall above 10 × periodic_tol ends (the JFO
     /// f R4 12 MPa sequence, 90×21, session 13); a geometric decrease at 0.9 per cycle, a

@@ -340,9 +340,6 @@ impl Injector for MechanicalInjector {
     fn p_inj_pa(&self) -> f64 {
         self.x[5]
     }
-    fn state_scaled(&self) -> Vec<f64> {
-        self.stepper.scaled(&self.x)
-    }
     fn label(&self) -> &'static str {
         "mechanical"
     }
@@ -524,13 +521,6 @@ impl Injector for MechanicalSimpleInjector {
     }
     fn p_inj_pa(&self) -> f64 {
         self.p_inj
-    }
-    fn state_scaled(&self) -> Vec<f64> {
-        // P_inj is not integrated: it follows the accumulator through the needle; on the
-        // pressures' range.
-        let mut v = self.stepper.scaled(&self.x);
-        v.push(self.p_inj / (super::tr_bdf2::RANGE_PER_ATOL * 1e3));
-        v
     }
     fn label(&self) -> &'static str {
         "mechanical_simple"

@@ -227,13 +227,6 @@ pub trait Injector {
     /// Current injection pressure [Pa].
     fn p_inj_pa(&self) -> f64;
 
-    /// The whole state (strokes, velocities, chamber and line pressures), each component in
-    /// units of its range (10⁴ times the integrator's absolute tolerance for it): the state
-    /// a coupled cycle's end-state periodicity test compares between a cycle's start and
-    /// end (`crate::cycle::FilmForce::own_state`). P_inj alone misses the chamber pressures
-    /// a shut needle hides.
-    fn state_scaled(&self) -> Vec<f64>;
-
     /// Model name.
     fn label(&self) -> &'static str;
 

@@ -309,9 +309,6 @@ impl Injector for PiezoInjector {
     fn p_inj_pa(&self) -> f64 {
         self.x[6]
     }
-    fn state_scaled(&self) -> Vec<f64> {
-        self.stepper.scaled(&self.x)
-    }
     fn label(&self) -> &'static str {
         "piezo"
     }
@@ -426,9 +423,6 @@ impl Injector for PiezoSimpleInjector {
     }
     fn p_inj_pa(&self) -> f64 {
         self.x[0]
-    }
-    fn state_scaled(&self) -> Vec<f64> {
-        self.stepper.scaled(&self.x)
     }
     fn label(&self) -> &'static str {
         "piezo_simple"

@@ -21,9 +21,6 @@ const GAMMA: f64 = 2.0 - std::f64::consts::SQRT_2; // TR stage fraction
 const D: f64 = GAMMA / 2.0; // implicit coefficient of both stages
 const W: f64 = std::f64::consts::SQRT_2 / 4.0;
 
-/// A state's range per its absolute tolerance (see [`Stepper::scaled`]).
-pub(super) const RANGE_PER_ATOL: f64 = 1e4;
-
 /// Adaptive TR-BDF2 state carried between outer steps (last good substep size).
 #[derive(Debug, Clone)]
 pub(super) struct Stepper {
@@ -45,13 +42,6 @@ impl Stepper {
     /// (units of each state) and first substep `h0_s` [s].
     pub(super) fn new(rtol: f64, atol: Vec<f64>, h0_s: f64) -> Self {
         Self { h_s: h0_s, rtol, atol: DVector::from_vec(atol) }
-    }
-
-    /// The state `y` in units of each component's range, taken as [`RANGE_PER_ATOL`] times
-    /// its absolute tolerance (the models set atol to 10⁻⁴ of strokes and of a 10 MPa
-    /// pressure): what [`super::Injector::state_scaled`] reports.
-    pub(super) fn scaled(&self, y: &DVector<f64>) -> Vec<f64> {
-        y.iter().zip(self.atol.iter()).map(|(v, a)| v / (RANGE_PER_ATOL * a)).collect()
     }
 
     fn jacobian(f: &dyn Fn(f64, &DVector<f64>) -> DVector<f64>, t: f64, y: &DVector<f64>, fy: &DVector<f64>, atol: &DVector<f64>) -> DMatrix<f64> {

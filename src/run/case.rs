@@ -461,24 +461,17 @@ impl ContentClock {
 
 /// A case-II film as the cycle sees it: solves through `solve`, and accepted states
 /// ([`FilmForce::accept`]) noted in `accepted` for the JFO clock.
-struct ClockedFilm<'a, 'r, F> {
+struct ClockedFilm<'a, F> {
     solve: F,
     accepted: &'a std::cell::Cell<bool>,
-    /// The injectors, whose state is the film's own (`cycle::FilmForce::own_state`).
-    coupling: &'a std::cell::RefCell<Option<InjectorCoupling<'r>>>,
 }
 
-impl<F: FnMut(f64, &JournalState) -> Result<FilmResult, FilmError>> FilmForce for ClockedFilm<'_, '_, F> {
+impl<F: FnMut(f64, &JournalState) -> Result<FilmResult, FilmError>> FilmForce for ClockedFilm<'_, F> {
     fn solve(&mut self, crank_deg: f64, state: &JournalState) -> Result<FilmResult, FilmError> {
         (self.solve)(crank_deg, state)
     }
     fn accept(&mut self) {
         self.accepted.set(true);
-    }
-    fn own_state(&self) -> Vec<f64> {
-        // After the cycle's last accepted step the injectors are at its end (each is
-        // advanced once per step, at the step's first call).
-        self.coupling.borrow().as_ref().map_or_else(Vec::new, |c| c.injectors.iter().flat_map(|i| i.state_scaled()).collect())
     }
 }
 
@@ -527,8 +520,7 @@ fn run_case_ii(study: &Study, case: &Case, film_handle: Option<&mut dyn CaseFilm
     let mut clock = ContentClock::new(study, &opts, cycle_deg, 1);
     let accepted = std::cell::Cell::new(false);
     let step_deg = cycle_deg / study.integration.steps_per_cycle as f64;
-    // Shared with the cycle's view of the film (`ClockedFilm::own_state`).
-    let coupling = std::cell::RefCell::new((!injectors.is_empty()).then(|| InjectorCoupling {
+    let mut coupling = (!injectors.is_empty()).then(|| InjectorCoupling {
         rows,
         injectors,
         offset_deg: off,
@@ -543,7 +535,7 @@ fn run_case_ii(study: &Study, case: &Case, film_handle: Option<&mut dyn CaseFilm
         probes: 0,
         pending: vec![],
         trace: vec![],
-    }));
+    });
     let model = study.film.model;
     if model != FilmModel::Finite {
         if !rows.is_empty() {
@@ -556,7 +548,7 @@ fn run_case_ii(study: &Study, case: &Case, film_handle: Option<&mut dyn CaseFilm
     // An iterative film's shut pockets close to its solver's noise (`SupplyFilm::with_shut_tolerance`).
     let iterative = matches!(study.film.solver, crate::backend::SolverKind::Sor | crate::backend::SolverKind::Gpu);
     let mut supply = (!bearing.orifices.is_empty())
-        .then(|| supply_model(study, bearing, &grid, coupling.borrow().is_some()))
+        .then(|| supply_model(study, bearing, &grid, coupling.is_some()))
         .transpose()?
         .map(SupplyFilm::new)
         .map(|f| if iterative { f.with_shut_tolerance(study.film.solver_params.tolerance) } else { f });
@@ -579,7 +571,7 @@ fn run_case_ii(study: &Study, case: &Case, film_handle: Option<&mut dyn CaseFilm
     let film = |deg: f64, s: &JournalState| -> Result<_, FilmError> {
         let acc = accepted.replace(false);
         clock.tick(&mut *backend, 0, deg, s.omega_rad_s, Some(acc));
-        let p = match coupling.borrow_mut().as_mut() {
+        let p = match coupling.as_mut() {
             Some(c) => {
                 let b = &mut *backend;
                 let sf = &mut supply;
@@ -616,14 +608,14 @@ fn run_case_ii(study: &Study, case: &Case, film_handle: Option<&mut dyn CaseFilm
     // Adaptive steps end on the rules' pressure steps and on the saved fields' angles
     // (mechanism angles: θc − offset).
     let events: Vec<f64> = rows.iter().flat_map(|(_, r)| r.events_deg()).chain(want.iter().copied()).map(|tc| (tc - off).rem_euclid(cycle_deg)).collect();
-    let mut film = ClockedFilm { solve: film, accepted: &accepted, coupling: &coupling };
+    let mut film = ClockedFilm { solve: film, accepted: &accepted };
     let mut c = run_cycle_with_events(&mech, &pressure, case.speed_rpm, &mut film, &settings, bearing.clearance_m, &events)?;
     // A rule that only switches between levels makes every change of the supply pressure
     // between two samples a jump (an injector's P_inj is continuous: none).
     if level_rules {
         c.jumps = rule_jumps(&c.samples);
     }
-    if let Some(k) = coupling.into_inner() {
+    if let Some(k) = coupling {
         // The injector's linearisation solves are film solves too.
         c.film_solves += k.probes;
         let degs: Vec<f64> = c.samples.iter().map(|s| s.crank_deg).collect();
