@@ -252,6 +252,17 @@ impl RuleSampler<'_> {
     }
 }
 
+/// The injectors at the last accepted step end ([`InjectorCoupling::base`]).
+struct AcceptedInjectors {
+    /// Mechanism angle of the step end, deg.
+    deg: f64,
+    injectors: Vec<Box<dyn Injector + Send>>,
+    /// Injection pressure of each row, Pa.
+    p_inj: Vec<f64>,
+    /// Per row, the kept b with its bucket ([`InjectorCoupling::kept_b`]).
+    kept_b: Vec<Option<(i64, f64)>>,
+}
+
 /// Injector dynamics coupled to the film (thesis §5.1.5): one injector per row, advanced
 /// once per time step (at the step's first film call, the predictor) with the drive sampled
 /// at the step midpoint; its P_inj then feeds every film solve of the step.
@@ -287,8 +298,8 @@ struct InjectorCoupling<'a> {
     step_deg: f64,
     /// Mechanism angle of the step the injectors were last advanced for.
     last_step: Option<f64>,
-    /// The last accepted step end: its angle, the injectors, P_inj and the kept b there.
-    base: Option<(f64, Vec<Box<dyn Injector + Send>>, Vec<f64>, Vec<Option<(i64, f64)>>)>,
+    /// The last accepted step end, which a rejected or split step is retried from.
+    base: Option<AcceptedInjectors>,
     /// `[hybrid] injector_conductance_refresh_deg`: the crank-angle bucket over which a
     /// row's b is kept, deg (0: measured every step).
     refresh_deg: f64,
@@ -316,7 +327,7 @@ impl InjectorCoupling<'_> {
     /// `accepted`: the cycle accepted the previous call's state (the step last advanced).
     fn pressures(&mut self, deg: f64, s: &JournalState, accepted: bool, probe: &mut dyn FnMut(&[f64]) -> Result<FilmResult, FilmError>) -> Result<Vec<f64>, FilmError> {
         if accepted && let Some(done) = self.last_step {
-            self.base = Some((done, self.injectors.iter().map(|i| i.boxed_clone()).collect(), self.p_inj.clone(), self.kept_b.clone()));
+            self.base = Some(AcceptedInjectors { deg: done, injectors: self.injectors.iter().map(|i| i.boxed_clone()).collect(), p_inj: self.p_inj.clone(), kept_b: self.kept_b.clone() });
             // A step end below the last one starts a new cycle: keep only the last end,
             // one cycle down, as the left end of the new cycle's first step.
             if self.trace.last().is_some_and(|(d, _)| done <= *d) {
@@ -327,15 +338,15 @@ impl InjectorCoupling<'_> {
             self.trace.push((done, std::mem::take(&mut self.pending)));
         } else if self.last_step == Some(deg) {
             return Ok(self.p_inj.clone());
-        } else if let Some((_, inj, p, kept)) = &self.base {
+        } else if let Some(b) = &self.base {
             // A rejected or split step retried at another angle: from the accepted state.
-            self.injectors = inj.iter().map(|i| i.boxed_clone()).collect();
-            self.p_inj.clone_from(p);
-            self.kept_b.clone_from(kept);
+            self.injectors = b.injectors.iter().map(|i| i.boxed_clone()).collect();
+            self.p_inj.clone_from(&b.p_inj);
+            self.kept_b.clone_from(&b.kept_b);
         }
         let (cycle_deg, omega, off) = (self.cycle_deg, self.omega, self.offset_deg);
         // Step length in crank angle, from the accepted state; the angle restarts each cycle.
-        let dd = self.base.as_ref().map(|b| (deg - b.0).rem_euclid(cycle_deg)).filter(|d| *d > 0.0).unwrap_or(self.step_deg);
+        let dd = self.base.as_ref().map(|b| (deg - b.deg).rem_euclid(cycle_deg)).filter(|d| *d > 0.0).unwrap_or(self.step_deg);
         let prev = deg - dd;
         let dt = dd.to_radians() / omega;
         let mid = deg - 0.5 * dd;
@@ -499,7 +510,7 @@ fn run_case_ii(study: &Study, case: &Case, film_handle: Option<&mut dyn CaseFilm
     let level_rules = injectors.is_empty() && !rows.is_empty() && rows.iter().all(|(_, r)| r.is_piecewise_constant());
     let mut settings = study.integration;
     settings.periodic_injection = !injectors.is_empty();
-    settings.state_switching = rows.iter().any(|(_, r)| r.switches_on_journal());
+    settings.state_switching = case.design.switches_on_journal();
     if opts.cavitation == crate::cavitation::Cavitation::Jfo {
         // See `CycleSettings::p_max_tol_rel`: JFO's p_max spikes where a cavity collapses.
         settings.p_max_tol_rel = f64::INFINITY;

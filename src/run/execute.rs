@@ -104,7 +104,7 @@ pub fn run_cases<E: Send>(study: &Study, cases: &[Case], mut sink: impl FnMut(Ca
 fn expected_cost(study: &Study, c: &Case) -> u32 {
     let study = c.study.as_deref().unwrap_or(study);
     let mut w = 2;
-    if c.design.rows.iter().any(|(_, r)| r.switches_on_journal()) {
+    if c.design.switches_on_journal() {
         w += 3;
     }
     if matches!(c.design.injection, crate::study::Injection::Model(_)) {
@@ -257,7 +257,7 @@ mod tests {
         let mut seen = order.clone();
         seen.sort_unstable();
         assert_eq!(seen, (0..cs.len()).collect::<Vec<_>>(), "a permutation");
-        let r4 = cs.iter().filter(|c| c.design.rows.iter().any(|(_, r)| r.switches_on_journal())).count();
+        let r4 = cs.iter().filter(|c| c.design.switches_on_journal()).count();
         assert_eq!(r4, 32, "bundled study changed: update this test");
         let (first, rest) = order.split_at(r4);
         assert!(first.iter().all(|&i| cs[i].label.contains("R4")), "{:?}", first.iter().map(|&i| &cs[i].label).collect::<Vec<_>>());

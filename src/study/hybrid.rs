@@ -441,6 +441,12 @@ impl Design {
     pub fn crank(case: CrankCase) -> Design {
         Design { layout: Layout::Crank(case), ..Design::conventional() }
     }
+
+    /// Whether a row's rule switches on the journal's state (an attitude window, R4; see
+    /// [`InjectionRule::switches_on_journal`]).
+    pub fn switches_on_journal(&self) -> bool {
+        self.rows.iter().any(|(_, r)| r.switches_on_journal())
+    }
 }
 
 fn rule_levels(r: &InjectionRule) -> (f64, f64) {
